@@ -1,0 +1,2 @@
+add_library(s2d_drivers INTERFACE)
+target_link_libraries(s2d_drivers INTERFACE s2d_runtime)

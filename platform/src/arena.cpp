@@ -1,0 +1,75 @@
+#include "s2d/platform/arena.hpp"
+
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <utility>
+
+namespace s2d::platform {
+
+namespace {
+std::size_t page_size() noexcept {
+  const long size = sysconf(_SC_PAGESIZE);
+  return size > 0 ? static_cast<std::size_t>(size) : 4096;
+}
+}  // namespace
+
+Expected<Arena, InitError> Arena::create(std::size_t capacity_bytes) {
+  if (capacity_bytes == 0) return unexpected(InitError{"arena: capacity must be greater than zero"});
+  const std::size_t page = page_size();
+  const std::size_t rounded = (capacity_bytes + page - 1) / page * page;
+  void* memory = mmap(nullptr, rounded, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+  if (memory == MAP_FAILED) {
+    return unexpected(InitError{"arena: cannot map " + std::to_string(rounded) + " bytes: " + std::strerror(errno)});
+  }
+  // MAP_POPULATE is a hint; writing each page makes sure it is backed by real memory now.
+  auto* base = static_cast<std::byte*>(memory);
+  for (std::size_t offset = 0; offset < rounded; offset += page) base[offset] = std::byte{0};
+  return Arena(base, rounded);
+}
+
+Arena::Arena(Arena&& other) noexcept
+    : base_(std::exchange(other.base_, nullptr)),
+      capacity_(std::exchange(other.capacity_, 0)),
+      used_(std::exchange(other.used_, 0)),
+      failed_(std::exchange(other.failed_, 0)),
+      sealed_(std::exchange(other.sealed_, false)) {}
+
+Arena& Arena::operator=(Arena&& other) noexcept {
+  if (this != &other) {
+    unmap();
+    base_ = std::exchange(other.base_, nullptr);
+    capacity_ = std::exchange(other.capacity_, 0);
+    used_ = std::exchange(other.used_, 0);
+    failed_ = std::exchange(other.failed_, 0);
+    sealed_ = std::exchange(other.sealed_, false);
+  }
+  return *this;
+}
+
+Arena::~Arena() { unmap(); }
+
+void Arena::unmap() noexcept {
+  if (base_ != nullptr) munmap(base_, capacity_);
+  base_ = nullptr;
+}
+
+void* Arena::allocate(std::size_t bytes, std::size_t alignment) noexcept {
+  if (sealed_ || alignment == 0 || (alignment & (alignment - 1)) != 0) {
+    failed_ += 1;
+    return nullptr;
+  }
+  // Align the address, not the offset, so alignments above the page size hold too.
+  const auto address = reinterpret_cast<std::uintptr_t>(base_) + used_;
+  const std::size_t start = used_ + (((address + alignment - 1) & ~(alignment - 1)) - address);
+  if (start > capacity_ || bytes > capacity_ - start) {
+    failed_ += 1;
+    return nullptr;
+  }
+  used_ = start + bytes;
+  return base_ + start;
+}
+
+}  // namespace s2d::platform
