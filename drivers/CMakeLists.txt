@@ -1,2 +1,4 @@
-add_library(s2d_drivers INTERFACE)
-target_link_libraries(s2d_drivers INTERFACE s2d_runtime)
+s2d_add_library(s2d_drivers
+  SOURCES
+    src/lidar/recorded_scans.cpp
+  PUBLIC_DEPS s2d_runtime)

@@ -1,5 +1,6 @@
 s2d_add_library(s2d_platform
   SOURCES
+    src/alloc_counter.cpp
     src/arena.cpp
     src/clock.cpp
     src/log.cpp
@@ -8,8 +9,7 @@ s2d_add_library(s2d_platform
     src/status.cpp
   PUBLIC_DEPS Threads::Threads)
 
-# Counts heap allocations by replacing operator new (and, outside sanitizer builds, malloc).
-# Linked only into executables that want the count: tests and s2d-runtime.
-add_library(s2d_alloc_counter OBJECT src/alloc_counter.cpp)
-target_include_directories(s2d_alloc_counter PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(s2d_alloc_counter PRIVATE s2d_warnings)
+# Makes the allocation counters move by replacing malloc (or, in sanitizer builds, operator
+# new). Linked only into executables that want the count: tests and s2d-runtime.
+add_library(s2d_alloc_hooks OBJECT src/alloc_hooks.cpp)
+target_link_libraries(s2d_alloc_hooks PUBLIC s2d_platform PRIVATE s2d_warnings)

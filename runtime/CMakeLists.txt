@@ -1,2 +1,12 @@
-add_library(s2d_runtime INTERFACE)
-target_link_libraries(s2d_runtime INTERFACE s2d_kernels)
+s2d_add_library(s2d_runtime
+  SOURCES
+    src/config.cpp
+    src/executor.cpp
+    src/cycle_loop.cpp
+    src/latency_histogram.cpp
+    src/point_cloud.cpp
+    src/safetensors.cpp
+    src/stages/sense_stage.cpp
+    src/stats_report.cpp
+  PUBLIC_DEPS s2d_kernels
+  PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)

@@ -5,14 +5,35 @@ include(GoogleTest)
 function(s2d_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS;ENVIRONMENT" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support GTest::gtest GTest::gtest_main s2d_warnings)
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support s2d_alloc_hooks GTest::gtest GTest::gtest_main s2d_warnings)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT
     "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR};${ARG_ENVIRONMENT}")
 endfunction()
 
-add_library(s2d_test_support STATIC support/test_paths.cpp)
+add_library(s2d_test_support STATIC support/scan_files.cpp support/test_paths.cpp)
 target_include_directories(s2d_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(s2d_test_support PUBLIC s2d_alloc_counter PRIVATE s2d_warnings)
+target_link_libraries(s2d_test_support PRIVATE s2d_warnings)
 
 add_subdirectory(unit)
+
+add_test(NAME cli_behaviour COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_behaviour PROPERTIES LABELS "unit;cli")
+
+add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/lint/layering_check.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES LABELS "unit;lint")
+
+if(S2D_SANITIZE)
+  add_executable(sanitizer_canary sanitizer/canary.cpp)
+  add_test(NAME sanitizer_canary COMMAND sanitizer_canary)
+  if(S2D_SANITIZE MATCHES "thread")
+    set(canary_report "ThreadSanitizer: data race")
+  else()
+    set(canary_report "AddressSanitizer: heap-use-after-free")
+  endif()
+  # The report is what passes the test; the sanitizer must exit, not abort (a signal fails
+  # a CTest test whatever its output).
+  set_tests_properties(sanitizer_canary PROPERTIES LABELS "unit;sanitizer" PASS_REGULAR_EXPRESSION "${canary_report}"
+    ENVIRONMENT "ASAN_OPTIONS=abort_on_error=0")
+endif()
+add_subdirectory(bench)

@@ -1,1 +1,17 @@
+configure_file(cli/s2d_version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/s2d_version.hpp @ONLY)
 
+# Argument parsing shared by every executable.
+add_library(s2d_cli STATIC cli/arg_parser.cpp)
+target_include_directories(s2d_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(s2d_cli PRIVATE s2d_warnings)
+
+# The composition root of a runtime process: runtime + drivers, never the simulator.
+add_library(s2d_runtime_app STATIC app/runtime_app.cpp)
+target_include_directories(s2d_runtime_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(s2d_runtime_app PUBLIC s2d_drivers PRIVATE s2d_warnings)
+
+add_executable(s2d-runtime s2d_runtime/main.cpp)
+target_link_libraries(s2d-runtime PRIVATE s2d_runtime_app s2d_cli s2d_alloc_hooks s2d_warnings)
+
+add_executable(s2d s2d/main.cpp)
+target_link_libraries(s2d PRIVATE s2d_runtime_app s2d_sim_harness s2d_cli s2d_alloc_hooks s2d_warnings)

@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   # toolchain and build
-  build-essential cmake ninja-build pkg-config
+  build-essential cmake ninja-build pkg-config python3
   # libraries found with find_package
   libeigen3-dev cyclonedds-dev cyclonedds-tools libopencv-dev libyaml-cpp-dev nlohmann-json3-dev
   # tests and benchmarks

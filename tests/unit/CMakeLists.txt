@@ -17,3 +17,26 @@ s2d_add_test(platform_concurrency_tests
     platform/concurrency_stress_test.cpp
   LIBS s2d_platform
   LABELS unit platform concurrency)
+
+s2d_add_test(runtime_unit_tests
+  SOURCES
+    runtime/config_test.cpp
+    runtime/executor_test.cpp
+    runtime/latency_histogram_test.cpp
+    runtime/safetensors_test.cpp
+    runtime/sense_stage_test.cpp
+    runtime/tensor_test.cpp
+  LIBS s2d_runtime
+  LABELS unit runtime)
+
+s2d_add_test(cycle_tests
+  SOURCES
+    runtime/cycle_loop_test.cpp
+  LIBS s2d_drivers
+  LABELS unit runtime)
+
+s2d_add_test(drivers_unit_tests
+  SOURCES
+    drivers/recorded_scans_test.cpp
+  LIBS s2d_drivers
+  LABELS unit drivers)

@@ -42,6 +42,7 @@ class PeriodicTimer {
 
   [[nodiscard]] Duration period() const noexcept { return period_; }
   [[nodiscard]] const TimerStats& stats() const noexcept { return stats_; }
+  void reset_stats() noexcept { stats_ = TimerStats{}; }
 
  private:
   Clock& clock_;

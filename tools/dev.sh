@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# One entry point for people and CI. Every command does the whole set-up first (Debian
+# packages, configure, build), so it works the same on a fresh machine and a warm one.
+#
+#   tools/dev.sh demo    set up, build, and run the runtime's cycle over the recorded scans
+#   tools/dev.sh test    set up, build, and run the whole test suite (release, then
+#                        AddressSanitizer + UBSan, then ThreadSanitizer)
+#   tools/dev.sh build [PRESET]   set up and build one preset (default: release)
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+jobs=$(nproc)
+
+step() { printf '\n== %s\n' "$*"; }
+
+setup() {
+  step "set-up: Debian packages"
+  tools/setup.sh
+}
+
+build() {
+  local preset="$1"
+  step "build: $preset"
+  cmake --preset "$preset" >/dev/null
+  cmake --build --preset "$preset" -j "$jobs"
+}
+
+run_tests() {
+  local preset="$1"
+  shift
+  step "test: $preset $*"
+  ctest --preset "$preset" -j "$jobs" "$@"
+}
+
+shared_scans() {
+  local dir="$root/../shared/data/real_lidar"
+  if [ ! -d "$dir" ]; then
+    echo "demo: recorded scans not found at $dir (the shared data beside the project)" >&2
+    exit 1
+  fi
+  echo "$dir"
+}
+
+cmd="${1:-}"
+case "$cmd" in
+  demo)
+    setup
+    build release
+    step "demo: s2d-runtime, 100 ms cycle on the steady clock over $(shared_scans)"
+    mkdir -p build/demo
+    build/release/tools/s2d-runtime --config runtime/config/runtime.yaml --scans "$(shared_scans)" \
+      --cycles 50 --stats-json build/demo/stats.json
+    ;;
+  test)
+    setup
+    build release
+    run_tests release
+    build asan
+    run_tests asan -L unit
+    build tsan
+    run_tests tsan -L unit
+    step "all tests passed"
+    ;;
+  build)
+    setup
+    build "${2:-release}"
+    ;;
+  *)
+    echo "usage: tools/dev.sh demo|test|build [PRESET]" >&2
+    exit 2
+    ;;
+esac
