@@ -1,14 +1,22 @@
 include(GoogleTest)
 
-# s2d_add_test(<name> SOURCES ... LIBS ... LABELS ...)
-# One test executable, registered with CTest as one test carrying the given labels.
+# s2d_add_test(<name> SOURCES ... LIBS ... LABELS ... [SHARED_DATA])
+# One test executable, registered with CTest as one test carrying the given labels. With
+# SHARED_DATA, its test suites named *SharedData* (they read ../shared/data beside the
+# project) are registered apart as <name>_shared_data, label `data`, which CTest reports as
+# skipped, not passed, when the data is not there.
 function(s2d_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS;ENVIRONMENT" ${ARGN})
+  cmake_parse_arguments(ARG "SHARED_DATA" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support s2d_alloc_hooks GTest::gtest GTest::gtest_main s2d_warnings)
-  add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT
-    "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR};${ARG_ENVIRONMENT}")
+  set(environment "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR}")
+  add_test(NAME ${name} COMMAND ${name} --gtest_filter=-*SharedData*)
+  set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT "${environment}")
+  if(ARG_SHARED_DATA)
+    add_test(NAME ${name}_shared_data COMMAND ${name} --gtest_filter=*SharedData*)
+    set_tests_properties(${name}_shared_data PROPERTIES LABELS "${ARG_LABELS};data" ENVIRONMENT "${environment}"
+      SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+  endif()
 endfunction()
 
 add_library(s2d_test_support STATIC support/scan_files.cpp support/test_paths.cpp)

@@ -377,7 +377,7 @@ std::optional<std::string> write_file(const std::string& path, const std::string
 
 }  // namespace
 
-Expected<bool, InitError> write_safetensors(const std::string& path, const std::vector<TensorToWrite>& tensors,
+Expected<void, InitError> write_safetensors(const std::string& path, const std::vector<TensorToWrite>& tensors,
                                             const std::map<std::string, std::string>& metadata) {
   std::set<std::string_view> names;
   std::vector<const TensorToWrite*> order;
@@ -425,7 +425,7 @@ Expected<bool, InitError> write_safetensors(const std::string& path, const std::
   // aligned in memory and can be viewed in place as typed arrays.
   text.append((kLengthPrefix - text.size() % kLengthPrefix) % kLengthPrefix, ' ');
   if (auto problem = write_file(path, text, order)) return fail(path, *problem);
-  return true;
+  return {};
 }
 
 }  // namespace s2d::runtime

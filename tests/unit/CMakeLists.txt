@@ -39,4 +39,5 @@ s2d_add_test(drivers_unit_tests
   SOURCES
     drivers/recorded_scans_test.cpp
   LIBS s2d_drivers
-  LABELS unit drivers)
+  LABELS unit drivers
+  SHARED_DATA)

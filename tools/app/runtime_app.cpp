@@ -42,7 +42,7 @@ Expected<std::unique_ptr<RuntimeApp>, InitError> RuntimeApp::create(const runtim
   return app;
 }
 
-Expected<bool, InitError> RuntimeApp::build_stages() {
+Expected<void, InitError> RuntimeApp::build_stages() {
   executor_ = std::make_unique<runtime::CycleExecutor>(timing_clock_, config_.cycle.period);
   sense_ = std::make_unique<runtime::SenseStage>(*scans_, sensed_, config_.lidar, logger_);
   runtime::Stage* const stages[] = {sense_.get()};
@@ -65,7 +65,7 @@ Expected<bool, InitError> RuntimeApp::build_stages() {
     for (runtime::Stage* stage : stages) known = known || stage->name() == name;
     if (!known) return unexpected(InitError{where + name + ": no such stage in this runtime (stages: " + names + ")"});
   }
-  return true;
+  return {};
 }
 
 runtime::LoopResult RuntimeApp::run(std::uint64_t measured_cycles, const std::atomic<bool>& stop,

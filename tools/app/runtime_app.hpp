@@ -42,7 +42,7 @@ class RuntimeApp {
  private:
   RuntimeApp(const runtime::RuntimeConfig& config, ClockKind clock, platform::Logger& logger,
              platform::Arena arena);
-  [[nodiscard]] platform::Expected<bool, platform::InitError> build_stages();
+  [[nodiscard]] platform::Expected<void, platform::InitError> build_stages();
 
   runtime::RuntimeConfig config_;
   ClockKind clock_kind_;

@@ -117,7 +117,7 @@ TEST(RecordedScans, ArenaTooSmallIsAnInitError) {
 // The two real Velodyne HDL-64E scans from KITTI beside the project (see
 // ../shared/data/real_lidar/README.md): the input path must take real density, ring
 // pattern and intensity, not only synthetic sweeps.
-TEST(RecordedScans, RealKittiScansLoadWithTheirDocumentedPointCounts) {
+TEST(RecordedScansSharedData, RealKittiScansLoadWithTheirDocumentedPointCounts) {
   const auto dir = test::shared_data_dir() / "real_lidar";
   if (!std::filesystem::exists(dir / "kitti_000000.bin")) GTEST_SKIP() << "shared data not found at " << dir;
   platform::Arena arena = make_arena();

@@ -52,6 +52,18 @@ TEST(Expected, MovesOnlyTypes) {
   EXPECT_EQ(err.error().message, "file missing");
 }
 
+Expected<void, InitError> check_name(const std::string& name) {
+  if (name.empty()) return unexpected(InitError{"name must not be empty"});
+  return {};
+}
+
+TEST(Expected, VoidHoldsSuccessOrError) {
+  EXPECT_TRUE(check_name("sense").has_value());
+  const auto bad = check_name("");
+  ASSERT_FALSE(bad);
+  EXPECT_EQ(bad.error().message, "name must not be empty");
+}
+
 TEST(ExpectedDeathTest, ValueOfErrorStopsTheProcess) {
   const auto bad = parse_positive(0);
   EXPECT_DEATH((void)bad.value(), "contract violation");

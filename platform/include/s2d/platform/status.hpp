@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -103,6 +104,27 @@ class [[nodiscard]] Expected {
   }
 
   std::variant<T, E> state_;
+};
+
+// Success without a value, or an error.
+template <class E>
+class [[nodiscard]] Expected<void, E> {
+ public:
+  Expected() noexcept = default;
+  template <class G>
+  Expected(Unexpected<G> error) noexcept(std::is_nothrow_constructible_v<E, G&&>)  // NOLINT
+      : error_(std::move(error.error)) {}
+
+  [[nodiscard]] bool has_value() const noexcept { return !error_.has_value(); }
+  explicit operator bool() const noexcept { return has_value(); }
+
+  [[nodiscard]] const E& error() const& noexcept {
+    if (has_value()) contract_violation("Expected::error() on a value");
+    return *error_;
+  }
+
+ private:
+  std::optional<E> error_;
 };
 
 }  // namespace s2d::platform
