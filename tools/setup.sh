@@ -7,7 +7,7 @@ packages=(
   # toolchain and build
   build-essential cmake ninja-build pkg-config python3
   # libraries found with find_package
-  libeigen3-dev cyclonedds-dev cyclonedds-tools libopencv-dev libyaml-cpp-dev nlohmann-json3-dev
+  libeigen3-dev cyclonedds-dev cyclonedds-tools libopencv-dev libyaml-cpp-dev nlohmann-json3-dev libhwy-dev
   # tests and benchmarks
   googletest libgtest-dev libgmock-dev libbenchmark-dev
 )

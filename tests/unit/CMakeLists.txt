@@ -24,8 +24,8 @@ s2d_add_test(runtime_unit_tests
     runtime/executor_test.cpp
     runtime/latency_histogram_test.cpp
     runtime/safetensors_test.cpp
+    runtime/dtype_test.cpp
     runtime/sense_stage_test.cpp
-    runtime/tensor_test.cpp
   LIBS s2d_runtime
   LABELS unit runtime)
 
@@ -41,3 +41,5 @@ s2d_add_test(drivers_unit_tests
   LIBS s2d_drivers
   LABELS unit drivers
   SHARED_DATA)
+
+add_subdirectory(kernels)

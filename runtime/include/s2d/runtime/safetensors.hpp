@@ -15,7 +15,8 @@
 #include <vector>
 
 #include "s2d/platform/status.hpp"
-#include "s2d/runtime/tensor.hpp"
+#include "s2d/kernels/tensor.hpp"
+#include "s2d/runtime/dtype.hpp"
 
 namespace s2d::runtime {
 
@@ -57,14 +58,14 @@ class SafetensorsFile {
   // The common case of loading a weight: an F32 tensor of a known shape, as a row-major view
   // into the mapping. Any difference from what the caller expects is an init error.
   template <std::size_t Rank>
-  [[nodiscard]] platform::Expected<TensorView<const float, Rank>, platform::InitError> f32(
+  [[nodiscard]] platform::Expected<kernels::TensorView<const float, Rank>, platform::InitError> f32(
       std::string_view name, const std::array<std::int64_t, Rank>& expected_shape) const {
     auto info = checked(name, DType::kF32, expected_shape);
     if (!info) return platform::unexpected(info.error());
     // open() checked the alignment, and the mapping holds no other objects that a float
     // could alias.
     const auto* first = reinterpret_cast<const float*>(bytes(**info).data());
-    return TensorView<const float, Rank>::contiguous(first, expected_shape);
+    return kernels::TensorView<const float, Rank>::contiguous(first, expected_shape);
   }
 
  private:

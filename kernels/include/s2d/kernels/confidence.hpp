@@ -1,0 +1,41 @@
+#pragma once
+// Confidence maps (Where2Comm, Hu et al. NeurIPS 2022; the paper's Eq. 3): the per-cell
+// confidence is the channel maximum of the sigmoid of the detection heatmap, smoothed by a
+// 5 x 5 Gaussian with zero padding. The kernel is Where2Comm's:
+//   k(x, y) = exp(-(x^2 + y^2) / (2 sigma^2)) / (2 pi sigma), not renormalised
+// (with sigma = 1 it sums to 0.982).
+
+#include <array>
+#include <span>
+
+#include "s2d/kernels/tensor.hpp"
+
+namespace s2d::kernels {
+
+inline constexpr int kGaussianSize = 5;
+using GaussianKernel = std::array<float, kGaussianSize * kGaussianSize>;
+[[nodiscard]] GaussianKernel where2comm_gaussian(float sigma = 1.0F) noexcept;
+
+// out(y, x, 0) = max over c of sigmoid(logits(y, x, c)).
+struct ChannelMaxSigmoidArgs {
+  ConstHwc logits;
+  Hwc out;  // H x W x 1
+};
+using ChannelMaxSigmoidFn = void (*)(const ChannelMaxSigmoidArgs& args) noexcept;
+
+// out = in (*) kernel, zero padding, for H x W x 1 maps (`in` and `out` must not overlap).
+struct Gaussian5Args {
+  ConstHwc in;
+  Hwc out;
+  const GaussianKernel* kernel = nullptr;
+};
+using Gaussian5Fn = void (*)(const Gaussian5Args& args) noexcept;
+
+// Elementwise sigmoid of an H x W x C map (in place allowed).
+struct SigmoidArgs {
+  ConstHwc in;
+  Hwc out;
+};
+using SigmoidFn = void (*)(const SigmoidArgs& args) noexcept;
+
+}  // namespace s2d::kernels
