@@ -2,10 +2,18 @@
 # Highway variants (src/simd/) compiled for AVX2, AVX-512 and NEON, chosen once at init.
 s2d_add_library(s2d_kernels
   SOURCES
+    src/attention.cpp
     src/conv_pack.cpp
     src/kernel_table.cpp
+    src/reference/attention_ref.cpp
     src/reference/conv_ref.cpp
+    src/reference/pooling_ref.cpp
+    src/reference/warp_ref.cpp
+    src/simd/attention_simd.cpp
     src/simd/conv_simd.cpp
+    src/simd/pooling_simd.cpp
+    src/simd/warp_simd.cpp
+    src/warp.cpp
   PUBLIC_DEPS s2d_platform
   PRIVATE_DEPS hwy::hwy)
 target_include_directories(s2d_kernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

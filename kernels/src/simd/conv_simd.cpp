@@ -16,15 +16,7 @@
 #include <algorithm>
 
 #include "simd/simd.hpp"
-
-#ifndef S2D_KERNELS_CONV_SIMD_ONCE
-#define S2D_KERNELS_CONV_SIMD_ONCE
-namespace s2d::kernels::simd {
-namespace {
-alignas(64) const float kZeroRow[kMaxConvChannels] = {};
-}  // namespace
-}  // namespace s2d::kernels::simd
-#endif
+#include "zero_row.hpp"
 
 HWY_BEFORE_NAMESPACE();
 namespace s2d::kernels::simd {

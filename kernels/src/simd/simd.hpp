@@ -9,5 +9,8 @@
 namespace s2d::kernels::simd {
 
 void fill_conv(KernelTable& table) noexcept;
+void fill_warp(KernelTable& table) noexcept;
+void fill_attention(KernelTable& table) noexcept;
+void fill_pooling(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::simd
