@@ -13,5 +13,12 @@ target_link_libraries(s2d_runtime_app PUBLIC s2d_drivers PRIVATE s2d_warnings)
 add_executable(s2d-runtime s2d_runtime/main.cpp)
 target_link_libraries(s2d-runtime PRIVATE s2d_runtime_app s2d_cli s2d_alloc_hooks s2d_warnings)
 
+# The benchmarks behind `s2d bench kernels`: cases, the machine's limits, and the peers.
+add_library(s2d_bench STATIC bench/cases_core.cpp bench/kernel_bench.cpp bench/machine_limits.cpp)
+target_include_directories(s2d_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(s2d_bench PRIVATE S2D_DEFAULT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(s2d_bench PUBLIC s2d_kernels PRIVATE hwy::hwy opencv_core opencv_imgproc
+  nlohmann_json::nlohmann_json s2d_warnings)
+
 add_executable(s2d s2d/main.cpp)
-target_link_libraries(s2d PRIVATE s2d_runtime_app s2d_sim_harness s2d_cli s2d_alloc_hooks s2d_warnings)
+target_link_libraries(s2d PRIVATE s2d_runtime_app s2d_sim_harness s2d_bench s2d_cli s2d_alloc_hooks s2d_warnings)

@@ -10,6 +10,9 @@ packages=(
   libeigen3-dev cyclonedds-dev cyclonedds-tools libopencv-dev libyaml-cpp-dev nlohmann-json3-dev libhwy-dev
   # tests and benchmarks
   googletest libgtest-dev libgmock-dev libbenchmark-dev
+  # PyTorch for parity tests, peers and training (Debian's interpreter at /usr/bin/python3);
+  # OpenBLAS so torch does not fall back to the reference BLAS; jemalloc for warm peers
+  python3-torch python3-numpy libopenblas0-pthread libjemalloc2
 )
 
 missing=()

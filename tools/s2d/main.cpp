@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "app/runtime_app.hpp"
+#include "bench/kernel_bench.hpp"
 #include "cli/arg_parser.hpp"
 
 namespace {
@@ -89,6 +90,24 @@ int bench_cycle(int argc, const char* const* argv) {
   return 0;
 }
 
+int bench_kernels(int argc, const char* const* argv) {
+  tools::bench::BenchOptions options;
+  std::uint64_t threads = 1;
+  tools::ArgParser parser("s2d bench kernels",
+                          "Times the SIMD kernels at the issue's shapes, against the machine's measured FMA peak\n"
+                          "and copy bandwidth, and with --peers against PyTorch and OpenCV in the same run.");
+  parser.integer("threads", "N", "also time every case on N threads together (default 1)", &threads, 1, 64);
+  parser.flag("peers", "time the same operations in PyTorch (/usr/bin/python3) and OpenCV", &options.peers);
+  parser.flag("quick", "smaller shapes, for a smoke run", &options.quick);
+  parser.choice("variant", {"auto", "scalar", "avx2", "avx512", "neon"}, "kernel variant (default auto)", &options.variant);
+  parser.text_list("only", "NAME", "run only this case", &options.only);
+  parser.text("json", "PATH", "write the records as JSON ('-' for stdout; the table then goes to stderr)",
+              &options.json_path);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  options.threads = static_cast<int>(threads);
+  return tools::bench::run_kernel_bench(options);
+}
+
 struct Command {
   const char* group;
   const char* name;
@@ -99,6 +118,7 @@ struct Command {
 constexpr Command kCommands[] = {
     {"config", "check", "validate a runtime configuration file", config_check},
     {"bench", "cycle", "lockstep timing of the whole cycle over recorded scans", bench_cycle},
+    {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
 };
 
 void print_help() {

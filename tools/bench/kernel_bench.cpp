@@ -1,0 +1,280 @@
+#include "bench/kernel_bench.hpp"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "bench/cases_core.hpp"
+#include "bench/machine_limits.hpp"
+#include "s2d/kernels/kernel_table.hpp"
+
+namespace s2d::tools::bench {
+
+namespace {
+
+using json = nlohmann::ordered_json;
+using Clock = std::chrono::steady_clock;
+
+// N threads that run one round of parts [0, N) together: the caller is part 0. Between
+// rounds the others sleep in atomic wait (a futex), not spinning, so a team that exists
+// while single-thread cases are timed takes no CPU from them.
+class Team {
+ public:
+  explicit Team(int threads) : threads_(threads) {
+    for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { work(t); });
+  }
+  Team(const Team&) = delete;
+  Team& operator=(const Team&) = delete;
+  ~Team() {
+    stop_.store(true);
+    round_.fetch_add(1);
+    round_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+
+  // Runs fn(part, threads) on every thread; returns the wall time of the round in ms.
+  double run(const std::function<void(int, int)>& fn) {
+    job_ = &fn;
+    done_.store(0);
+    const auto start = Clock::now();
+    round_.fetch_add(1);
+    round_.notify_all();
+    fn(0, threads_);
+    for (int done = done_.load(); done < threads_ - 1; done = done_.load()) done_.wait(done);
+    return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  }
+
+ private:
+  void work(int part) {
+    long seen = 0;
+    for (;;) {
+      round_.wait(seen);
+      seen = round_.load();
+      if (stop_.load()) return;
+      (*job_)(part, threads_);
+      done_.fetch_add(1);
+      done_.notify_one();
+    }
+  }
+
+  int threads_;
+  std::vector<std::thread> workers_;
+  const std::function<void(int, int)>* job_ = nullptr;
+  std::atomic<long> round_{0};
+  std::atomic<int> done_{0};
+  std::atomic<bool> stop_{false};
+};
+
+// Median over at least 7 rounds and 0.3 s, after 2 warm-up rounds.
+double median_ms(Team& team, const std::function<void(int, int)>& fn) {
+  team.run(fn);
+  team.run(fn);
+  std::vector<double> times;
+  const auto start = Clock::now();
+  while (times.size() < 7 ||
+         (std::chrono::duration<double>(Clock::now() - start).count() < 0.3 && times.size() < 50)) {
+    times.push_back(team.run(fn));
+  }
+  std::sort(times.begin(), times.end());
+  return times[times.size() / 2];
+}
+
+struct PeerTiming {
+  double cold_ms = 0.0;
+  double warm_ms = 0.0;
+};
+using PeerKey = std::pair<std::string, std::string>;  // name, shape
+using PeerTable = std::map<PeerKey, std::map<std::string, PeerTiming>>;  // -> peer -> timing
+
+std::string source_dir() {
+  const char* env = std::getenv("S2D_SOURCE_DIR");
+  return env != nullptr && *env != '\0' ? env : S2D_DEFAULT_SOURCE_DIR;
+}
+
+// Runs tools/bench/peers.py once cold and once warm (under jemalloc when it is installed).
+bool torch_peers(const BenchOptions& options, PeerTable& table) {
+  const std::string script = source_dir() + "/tools/bench/peers.py";
+  std::string names;
+  for (const std::string& n : options.only) names += (names.empty() ? "" : ",") + n;
+  for (bool warm : {false, true}) {
+    std::string command = "/usr/bin/python3 " + script + " --json" + (warm ? " --warm" : "") +
+                          (options.quick ? " --quick" : "") + (names.empty() ? "" : " --names " + names);
+    const char* jemalloc = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2";
+    if (warm && std::ifstream(jemalloc).good()) command = std::string("LD_PRELOAD=") + jemalloc + " " + command;
+    std::FILE* pipe = popen(command.c_str(), "r");
+    if (pipe == nullptr) return false;
+    std::string output;
+    char buffer[4096];
+    while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
+    if (pclose(pipe) != 0) {
+      std::fprintf(stderr, "s2d bench kernels: the PyTorch peers failed (%s)\n", command.c_str());
+      return false;
+    }
+    for (const auto& r : json::parse(output)) {
+      PeerTiming& t = table[{r["name"], r["shape"]}][r["peer"]];
+      (warm ? t.warm_ms : t.cold_ms) = r["ms"].get<double>();
+    }
+  }
+  return true;
+}
+
+// cv::remap over the same 64 channels as the flow warp (bilinear, replicated border: the
+// same sampling as grid_sample's border padding). Cold allocates the output every call.
+void opencv_peers(const BenchOptions& options, PeerTable& table) {
+  const int h = options.quick ? 96 : 192, w = options.quick ? 288 : 576, c = 64;
+  cv::setNumThreads(1);
+  cv::Mat src(h, w, CV_32FC(c)), map_x(h, w, CV_32FC1), map_y(h, w, CV_32FC1);
+  cv::randu(src, -1.0, 1.0);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> flow(-3.0F, 3.0F);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      map_x.at<float>(y, x) = static_cast<float>(x) + flow(rng);
+      map_y.at<float>(y, x) = static_cast<float>(y) + flow(rng);
+    }
+  }
+  Team one(1);
+  cv::Mat kept;
+  PeerTiming t;
+  t.cold_ms = median_ms(one, [&](int, int) {
+    cv::Mat fresh;
+    cv::remap(src, fresh, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  });
+  t.warm_ms = median_ms(one, [&](int, int) { cv::remap(src, kept, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE); });
+  table[{"flow_warp_64", std::to_string(h) + "x" + std::to_string(w) + "x" + std::to_string(c)}]["opencv"] = t;
+}
+
+json record_of(const BenchCase& bc, int threads, const char* variant, double ms, const MachineLimits& limits) {
+  json r = {{"name", bc.name}, {"shape", bc.shape}, {"threads", threads}, {"variant", variant}, {"ms", ms}};
+  if (bc.flops > 0) r["gflops"] = bc.flops / ms * 1e-6;
+  if (bc.bytes > 0) r["gbps"] = bc.bytes / ms * 1e-6;
+  r["limit"] = bc.limit;
+  const bool fma = std::string(bc.limit) == "fma";
+  const double achieved = fma ? bc.flops / ms * 1e-6 : bc.bytes / ms * 1e-6;
+  const double peak = fma ? limits.fma_gflops : limits.copy_gbps;
+  if (achieved > 0 && peak > 0) r["share_of_peak"] = achieved / peak;
+  return r;
+}
+
+void print_row(std::FILE* out, const json& r) {
+  std::fprintf(out, "%-32s %-22s %2d %8.3f", r["name"].get<std::string>().c_str(), r["shape"].get<std::string>().c_str(),
+               r["threads"].get<int>(), r["ms"].get<double>());
+  if (r.contains("gflops")) std::fprintf(out, " %7.1f GF/s", r["gflops"].get<double>());
+  if (r.contains("gbps")) std::fprintf(out, " %6.1f GB/s", r["gbps"].get<double>());
+  if (r.contains("share_of_peak")) {
+    std::fprintf(out, "  %3.0f%% of %s", 100 * r["share_of_peak"].get<double>(), r["limit"].get<std::string>().c_str());
+  }
+  if (r.contains("peer")) {
+    std::fprintf(out, "  %s %.2f ms warm (x%.1f), %.2f ms cold (x%.1f)", r["peer"].get<std::string>().c_str(),
+                 r["peer_ms"].get<double>(), r["speedup_vs_peer"].get<double>(), r["peer_cold_ms"].get<double>(),
+                 r["speedup_vs_peer_cold"].get<double>());
+  }
+  if (r.contains("speedup_vs_1thread")) std::fprintf(out, "  x%.2f vs 1 thread", r["speedup_vs_1thread"].get<double>());
+  std::fprintf(out, "\n");
+}
+
+}  // namespace
+
+int run_kernel_bench(const BenchOptions& options) {
+  auto variant = kernels::parse_variant(options.variant);
+  if (!variant) {
+    std::fprintf(stderr, "s2d bench kernels: %s\n", variant.error().message.c_str());
+    return 2;
+  }
+  std::FILE* table_out = options.json_path == "-" ? stderr : stdout;
+  std::fprintf(stderr, "measuring the machine's limits ...\n");
+  const MachineLimits one = measure_machine_limits(1);
+  const MachineLimits many = options.threads > 1 ? measure_machine_limits(options.threads) : one;
+  std::fprintf(table_out, "machine: FMA peak %.1f GFLOP/s (%s), copy %.1f GB/s on 1 thread", one.fma_gflops,
+               one.fma_target, one.copy_gbps);
+  if (options.threads > 1) {
+    std::fprintf(table_out, "; %.1f GFLOP/s, %.1f GB/s on %d", many.fma_gflops, many.copy_gbps, options.threads);
+  }
+  std::fprintf(table_out, "\nkernels: %s\n", kernels::variant_name(*variant));
+
+  const kernels::KernelTable& table = kernels::kernel_table(*variant);
+  auto arena = platform::Arena::create(std::size_t{1536} << 20);
+  if (!arena) {
+    std::fprintf(stderr, "s2d bench kernels: %s\n", arena.error().message.c_str());
+    return 1;
+  }
+  std::vector<BenchCase> cases = core_cases(table, *arena, options.quick);
+  if (!options.only.empty()) {
+    std::erase_if(cases, [&](const BenchCase& c) {
+      return std::find(options.only.begin(), options.only.end(), c.name) == options.only.end();
+    });
+  }
+
+  PeerTable peers;
+  if (options.peers) {
+    std::fprintf(stderr, "timing the peers (PyTorch, OpenCV) ...\n");
+    if (!torch_peers(options, peers)) return 1;
+    opencv_peers(options, peers);
+  }
+
+  json records = json::array();
+  Team single(1);
+  std::unique_ptr<Team> team = options.threads > 1 ? std::make_unique<Team>(options.threads) : nullptr;
+  for (const BenchCase& bc : cases) {
+    std::fprintf(stderr, "timing %s %s ...\n", bc.name.c_str(), bc.shape.c_str());
+    const double ms = median_ms(single, bc.run);
+    json base = record_of(bc, 1, kernels::variant_name(*variant), ms, one);
+    const auto found = peers.find({bc.name, bc.shape});
+    if (found == peers.end()) {
+      records.push_back(base);
+      print_row(table_out, base);
+    } else {
+      for (const auto& [peer, t] : found->second) {
+        json r = base;
+        r["peer"] = peer;
+        r["peer_ms"] = t.warm_ms;
+        r["speedup_vs_peer"] = t.warm_ms / ms;
+        r["peer_cold_ms"] = t.cold_ms;
+        r["speedup_vs_peer_cold"] = t.cold_ms / ms;
+        records.push_back(r);
+        print_row(table_out, r);
+      }
+    }
+    if (team) {
+      const double multi = median_ms(*team, bc.run);
+      json r = record_of(bc, options.threads, kernels::variant_name(*variant), multi, many);
+      r["speedup_vs_1thread"] = ms / multi;
+      records.push_back(r);
+      print_row(table_out, r);
+    }
+  }
+
+  // One list of records; the machine's limits lead it, as records of their own.
+  json root = json::array();
+  for (const MachineLimits* m : {&one, &many}) {
+    if (m == &many && options.threads == 1) break;
+    root.push_back({{"name", "machine_fma_peak"}, {"shape", m->fma_target}, {"threads", m->threads},
+                    {"gflops", m->fma_gflops}, {"limit", "fma"}});
+    root.push_back({{"name", "machine_copy_bandwidth"}, {"shape", "256 MiB per thread"}, {"threads", m->threads},
+                    {"gbps", m->copy_gbps}, {"limit", "bandwidth"}});
+  }
+  for (const json& r : records) root.push_back(r);
+  if (options.json_path == "-") {
+    std::printf("%s\n", root.dump(2).c_str());
+  } else if (!options.json_path.empty()) {
+    std::ofstream out(options.json_path);
+    out << root.dump(2) << "\n";
+    if (!out) {
+      std::fprintf(stderr, "s2d bench kernels: cannot write %s\n", options.json_path.c_str());
+      return 1;
+    }
+  }
+  return 0;
+}
+
+}  // namespace s2d::tools::bench

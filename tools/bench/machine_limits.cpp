@@ -1,0 +1,125 @@
+// The FMA loop is compiled per target with Highway and dispatched to the best one the CPU
+// has: 24 independent accumulators cover the FMA latency x throughput of current cores
+// (4 cycles x 2 pipes = 8 needed), so the loop runs at the FMA units' rate.
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "bench/machine_limits.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "bench/machine_limits.hpp"
+
+#ifndef S2D_MACHINE_LIMITS_ONCE
+#define S2D_MACHINE_LIMITS_ONCE
+#include <hwy/targets.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <thread>
+#include <vector>
+#endif
+
+HWY_BEFORE_NAMESPACE();
+namespace s2d::tools::bench {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// Returns the flops done (so the compiler keeps the work) via `sink`.
+double FmaLoop(std::int64_t iterations, float* sink) {
+  const hn::ScalableTag<float> d;
+  constexpr int kChains = 24;
+  hn::Vec<decltype(d)> acc[kChains];
+  for (int i = 0; i < kChains; ++i) acc[i] = hn::Set(d, static_cast<float>(i) * 1e-3F);
+  const auto m = hn::Set(d, 0.999999F);
+  const auto c = hn::Set(d, 1e-6F);
+  for (std::int64_t k = 0; k < iterations; ++k) {
+#pragma GCC unroll 24
+    for (int i = 0; i < kChains; ++i) acc[i] = hn::MulAdd(acc[i], m, c);
+  }
+  auto total = acc[0];
+  for (int i = 1; i < kChains; ++i) total = hn::Add(total, acc[i]);
+  *sink = hn::GetLane(total);
+  return 2.0 * kChains * static_cast<double>(hn::Lanes(d)) * static_cast<double>(iterations);
+}
+
+// NOLINTNEXTLINE(google-readability-namespace-comments)
+}  // namespace HWY_NAMESPACE
+}  // namespace s2d::tools::bench
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace s2d::tools::bench {
+HWY_EXPORT(FmaLoop);
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Runs `work(thread)` on `threads` threads started together; returns the wall time.
+template <class Work>
+double run_threads(int threads, Work work) {
+  std::vector<std::thread> pool;
+  std::atomic<int> ready{0};
+  std::atomic<bool> go{false};
+  for (int t = 0; t < threads; ++t) {
+    pool.emplace_back([&, t] {
+      ready.fetch_add(1);
+      while (!go.load()) {
+      }
+      work(t);
+    });
+  }
+  while (ready.load() < threads) {
+  }
+  const auto start = Clock::now();
+  go.store(true);
+  for (auto& th : pool) th.join();
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+double best_of(int repetitions, auto measure) {
+  double best = 0.0;
+  for (int r = 0; r < repetitions; ++r) best = std::max(best, measure());
+  return best;
+}
+
+}  // namespace
+
+MachineLimits measure_machine_limits(int threads) {
+  MachineLimits limits;
+  limits.threads = threads;
+  limits.fma_target = hwy::TargetName(hwy::SupportedTargets() & ~(hwy::SupportedTargets() - 1));
+  constexpr std::int64_t kIterations = 20'000'000;
+  std::vector<float> sinks(static_cast<std::size_t>(threads));
+  limits.fma_gflops = best_of(3, [&] {
+    std::vector<double> flops(static_cast<std::size_t>(threads));
+    const double seconds = run_threads(threads, [&](int t) {
+      flops[static_cast<std::size_t>(t)] = HWY_DYNAMIC_DISPATCH(FmaLoop)(kIterations, &sinks[static_cast<std::size_t>(t)]);
+    });
+    double total = 0.0;
+    for (double f : flops) total += f;
+    return total / seconds * 1e-9;
+  });
+  // 256 MiB per thread: far beyond any cache, so this is DRAM bandwidth.
+  constexpr std::size_t kBytes = std::size_t{256} << 20;
+  std::vector<std::unique_ptr<char[]>> from, to;
+  for (int t = 0; t < threads; ++t) {
+    from.emplace_back(new char[kBytes]);
+    to.emplace_back(new char[kBytes]);
+    std::memset(from.back().get(), 1, kBytes);  // first-touch outside the timing
+    std::memset(to.back().get(), 2, kBytes);
+  }
+  limits.copy_gbps = best_of(3, [&] {
+    const double seconds = run_threads(threads, [&](int t) {
+      std::memcpy(to[static_cast<std::size_t>(t)].get(), from[static_cast<std::size_t>(t)].get(), kBytes);
+    });
+    return 2.0 * static_cast<double>(kBytes) * threads / seconds * 1e-9;
+  });
+  return limits;
+}
+
+}  // namespace s2d::tools::bench
+#endif
