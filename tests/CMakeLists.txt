@@ -5,8 +5,14 @@ include(GoogleTest)
 # SHARED_DATA, its test suites named *SharedData* (they read ../shared/data beside the
 # project) are registered apart as <name>_shared_data, label `data`, which CTest reports as
 # skipped, not passed, when the data is not there.
+#
+# In a cross build every test also carries the label of its target architecture (`arm`),
+# and runs under the toolchain's emulator (CMAKE_CROSSCOMPILING_EMULATOR).
 function(s2d_add_test name)
   cmake_parse_arguments(ARG "SHARED_DATA" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(CMAKE_CROSSCOMPILING AND CMAKE_SYSTEM_PROCESSOR STREQUAL "aarch64")
+    list(APPEND ARG_LABELS arm)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support s2d_alloc_hooks GTest::gtest GTest::gtest_main s2d_warnings)
   set(environment "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR}")
@@ -24,6 +30,9 @@ target_include_directories(s2d_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/s
 target_link_libraries(s2d_test_support PRIVATE s2d_warnings)
 
 add_subdirectory(unit)
+if(S2D_KERNELS_ONLY)
+  return()
+endif()
 
 add_test(NAME cli_behaviour COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_behaviour PROPERTIES LABELS "unit;cli")

@@ -4,7 +4,8 @@
 #
 #   tools/dev.sh demo    set up, build, and run the runtime's cycle over the recorded scans
 #   tools/dev.sh test    set up, build, and run the whole test suite (release, then
-#                        AddressSanitizer + UBSan, then ThreadSanitizer)
+#                        AddressSanitizer + UBSan, ThreadSanitizer, and the AArch64 cross
+#                        build of platform/ and kernels/ under qemu)
 #   tools/dev.sh build [PRESET]   set up and build one preset (default: release)
 set -euo pipefail
 
@@ -60,6 +61,8 @@ case "$cmd" in
     run_tests asan -L unit
     build tsan
     run_tests tsan -L unit
+    build arm64
+    run_tests arm64 -L arm
     step "all tests passed"
     ;;
   build)

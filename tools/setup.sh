@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package the project needs, and nothing else.
-# Idempotent and non-interactive: packages already present are skipped by apt-get.
+# Idempotent and non-interactive: packages already present are skipped.
 set -euo pipefail
 
 packages=(
@@ -13,7 +13,19 @@ packages=(
   # PyTorch for parity tests, peers and training (Debian's interpreter at /usr/bin/python3);
   # OpenBLAS so torch does not fall back to the reference BLAS; jemalloc for warm peers
   python3-torch python3-numpy libopenblas0-pthread libjemalloc2
+  # the AArch64 cross build of platform/ and kernels/ and its tests under emulation
+  g++-aarch64-linux-gnu qemu-user-static libhwy-dev:arm64 libgtest-dev:arm64 libgmock-dev:arm64
 )
+
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+
+# arm64 packages come from Debian multiarch (the apt-get update below picks up its lists).
+if ! dpkg --print-foreign-architectures | grep -qx arm64; then
+  echo "setup: enabling the arm64 architecture (multiarch)"
+  $sudo dpkg --add-architecture arm64
+fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -24,9 +36,6 @@ if [ ${#missing[@]} -eq 0 ]; then
   exit 0
 fi
 
-sudo=""
-if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
 echo "setup: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -q
 $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"

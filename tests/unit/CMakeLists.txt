@@ -18,6 +18,11 @@ s2d_add_test(platform_concurrency_tests
   LIBS s2d_platform
   LABELS unit platform concurrency)
 
+add_subdirectory(kernels)
+if(S2D_KERNELS_ONLY)
+  return()
+endif()
+
 s2d_add_test(runtime_unit_tests
   SOURCES
     runtime/config_test.cpp
@@ -41,5 +46,3 @@ s2d_add_test(drivers_unit_tests
   LIBS s2d_drivers
   LABELS unit drivers
   SHARED_DATA)
-
-add_subdirectory(kernels)

@@ -7,6 +7,9 @@ s2d_add_test(kernels_unit_tests
     tensor_test.cpp
   LIBS s2d_kernels
   LABELS unit kernels)
+if(S2D_KERNELS_ONLY)
+  return()
+endif()
 
 # Parity with PyTorch and OpenCV: a setup test writes PyTorch's outputs with
 # tools/parity/gen_kernels.py (Debian's /usr/bin/python3 with python3-torch), then the test

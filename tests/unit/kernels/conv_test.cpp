@@ -353,6 +353,9 @@ TEST(Variants, ScalarIsAlwaysThereAndLast) {
   EXPECT_FALSE(parse_variant("sse9").has_value());
 #if defined(__x86_64__)
   EXPECT_FALSE(parse_variant("neon").has_value());
+#elif defined(__aarch64__)
+  // Every AArch64 core has Advanced SIMD: the NEON tables must be there and chosen.
+  EXPECT_EQ(best_variant(), Variant::kNeon);
 #endif
 }
 
