@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "bench/cases_core.hpp"
+#include "bench/cases_eigen.hpp"
 #include "bench/machine_limits.hpp"
 #include "s2d/kernels/kernel_table.hpp"
 
@@ -209,6 +210,7 @@ int run_kernel_bench(const BenchOptions& options) {
     return 1;
   }
   std::vector<BenchCase> cases = core_cases(table, *arena, options.quick);
+  for (BenchCase& c : eigen_cases(options.quick)) cases.push_back(std::move(c));
   if (!options.only.empty()) {
     std::erase_if(cases, [&](const BenchCase& c) {
       return std::find(options.only.begin(), options.only.end(), c.name) == options.only.end();

@@ -91,7 +91,9 @@ double best_of(int repetitions, auto measure) {
 MachineLimits measure_machine_limits(int threads) {
   MachineLimits limits;
   limits.threads = threads;
-  limits.fma_target = hwy::TargetName(hwy::SupportedTargets() & ~(hwy::SupportedTargets() - 1));
+  // The best target both compiled here and supported: the one HWY_DYNAMIC_DISPATCH runs.
+  const std::int64_t usable = hwy::SupportedTargets() & HWY_TARGETS;
+  limits.fma_target = hwy::TargetName(usable & -usable);
   constexpr std::int64_t kIterations = 20'000'000;
   std::vector<float> sinks(static_cast<std::size_t>(threads));
   limits.fma_gflops = best_of(3, [&] {
