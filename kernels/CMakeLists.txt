@@ -4,8 +4,11 @@ s2d_add_library(s2d_kernels
   SOURCES
     src/conv_pack.cpp
     src/kernel_table.cpp
+    src/pillars.cpp
     src/reference/conv_ref.cpp
+    src/reference/pillars_ref.cpp
     src/simd/conv_simd.cpp
+    src/simd/pillars_simd.cpp
   PUBLIC_DEPS s2d_platform
   PRIVATE_DEPS hwy::hwy)
 target_include_directories(s2d_kernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

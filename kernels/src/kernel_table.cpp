@@ -39,6 +39,7 @@ KernelTable scalar_table() {
   KernelTable t;
   t.variant = Variant::kScalar;
   reference::fill_conv(t);
+  reference::fill_pillars(t);
   return t;
 }
 
@@ -48,6 +49,7 @@ KernelTable simd_table(Variant v) {
   hwy::SetSupportedTargetsForTest(hwy_target_of(v));
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   simd::fill_conv(t);
+  simd::fill_pillars(t);
   hwy::SetSupportedTargetsForTest(0);
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   return t;

@@ -7,5 +7,6 @@
 namespace s2d::kernels::reference {
 
 void fill_conv(KernelTable& table) noexcept;
+void fill_pillars(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::reference

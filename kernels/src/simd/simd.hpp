@@ -9,5 +9,6 @@
 namespace s2d::kernels::simd {
 
 void fill_conv(KernelTable& table) noexcept;
+void fill_pillars(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::simd
