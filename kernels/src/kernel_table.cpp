@@ -42,6 +42,7 @@ KernelTable scalar_table() {
   reference::fill_warp(t);
   reference::fill_attention(t);
   reference::fill_pooling(t);
+  reference::fill_pillars(t);
   return t;
 }
 
@@ -54,6 +55,7 @@ KernelTable simd_table(Variant v) {
   simd::fill_warp(t);
   simd::fill_attention(t);
   simd::fill_pooling(t);
+  simd::fill_pillars(t);
   hwy::SetSupportedTargetsForTest(0);
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   return t;

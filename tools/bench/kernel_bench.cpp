@@ -6,16 +6,19 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <unistd.h>
 #include <thread>
 
 #include "bench/cases_core.hpp"
 #include "bench/cases_eigen.hpp"
+#include "bench/cases_pillars.hpp"
 #include "bench/machine_limits.hpp"
 #include "s2d/kernels/kernel_table.hpp"
 
@@ -102,6 +105,20 @@ std::string source_dir() {
   return env != nullptr && *env != '\0' ? env : S2D_DEFAULT_SOURCE_DIR;
 }
 
+// Runs a command and returns its standard output; empty (and a message) when it fails.
+std::string output_of(const std::string& command) {
+  std::FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return {};
+  std::string output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
+  if (pclose(pipe) != 0) {
+    std::fprintf(stderr, "s2d bench kernels: failed: %s\n", command.c_str());
+    return {};
+  }
+  return output;
+}
+
 // Runs tools/bench/peers.py once cold and once warm (under jemalloc when it is installed).
 bool torch_peers(const BenchOptions& options, PeerTable& table) {
   const std::string script = source_dir() + "/tools/bench/peers.py";
@@ -112,19 +129,31 @@ bool torch_peers(const BenchOptions& options, PeerTable& table) {
                           (options.quick ? " --quick" : "") + (names.empty() ? "" : " --names " + names);
     const char* jemalloc = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2";
     if (warm && std::ifstream(jemalloc).good()) command = std::string("LD_PRELOAD=") + jemalloc + " " + command;
-    std::FILE* pipe = popen(command.c_str(), "r");
-    if (pipe == nullptr) return false;
-    std::string output;
-    char buffer[4096];
-    while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
-    if (pclose(pipe) != 0) {
-      std::fprintf(stderr, "s2d bench kernels: the PyTorch peers failed (%s)\n", command.c_str());
-      return false;
-    }
+    const std::string output = output_of(command);
+    if (output.empty()) return false;
     for (const auto& r : json::parse(output)) {
       PeerTiming& t = table[{r["name"], r["shape"]}][r["peer"]];
       (warm ? t.warm_ms : t.cold_ms) = r["ms"].get<double>();
     }
+  }
+  return true;
+}
+
+// The sweep of the pillar case comes from the PyTorch peer's generator, so the C++ case
+// and the peer encode exactly the same points.
+std::string make_pillar_sweep() {
+  const std::string file = (std::filesystem::temp_directory_path() /
+                            ("s2d-bench-sweep-" + std::to_string(::getpid()) + ".bin")).string();
+  const std::string command = "/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --points-only --points-out " + file;
+  if (output_of(command + " >/dev/null").empty() && !std::filesystem::exists(file)) return {};
+  return file;
+}
+
+bool pillar_peer(PeerTable& table) {
+  const std::string output = output_of("/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --json");
+  if (output.empty()) return false;
+  for (const auto& r : json::parse(output)) {
+    table[{r["name"], r["shape"]}][r["peer"]] = {r["peer_cold_ms"].get<double>(), r["peer_ms"].get<double>()};
   }
   return true;
 }
@@ -211,6 +240,18 @@ int run_kernel_bench(const BenchOptions& options) {
   }
   std::vector<BenchCase> cases = core_cases(table, *arena, options.quick);
   for (BenchCase& c : eigen_cases(options.quick)) cases.push_back(std::move(c));
+  const auto wanted = [&](const char* name) {
+    return options.only.empty() || std::find(options.only.begin(), options.only.end(), name) != options.only.end();
+  };
+  std::string sweep;
+  if (wanted("pillars_paper")) {
+    sweep = make_pillar_sweep();
+    if (sweep.empty()) {
+      std::fprintf(stderr, "s2d bench kernels: could not generate the pillar sweep (needs /usr/bin/python3 with numpy)\n");
+      return 1;
+    }
+    for (BenchCase& c : pillar_cases(table, sweep)) cases.push_back(std::move(c));
+  }
   if (!options.only.empty()) {
     std::erase_if(cases, [&](const BenchCase& c) {
       return std::find(options.only.begin(), options.only.end(), c.name) == options.only.end();
@@ -221,6 +262,7 @@ int run_kernel_bench(const BenchOptions& options) {
   if (options.peers) {
     std::fprintf(stderr, "timing the peers (PyTorch, OpenCV) ...\n");
     if (!torch_peers(options, peers)) return 1;
+    if (wanted("pillars_paper") && !pillar_peer(peers)) return 1;
     opencv_peers(options, peers);
   }
 
@@ -256,6 +298,7 @@ int run_kernel_bench(const BenchOptions& options) {
     }
   }
 
+  if (!sweep.empty()) std::filesystem::remove(sweep);
   // One list of records; the machine's limits lead it, as records of their own.
   json root = json::array();
   for (const MachineLimits* m : {&one, &many}) {

@@ -10,5 +10,6 @@ void fill_conv(KernelTable& table) noexcept;
 void fill_warp(KernelTable& table) noexcept;
 void fill_attention(KernelTable& table) noexcept;
 void fill_pooling(KernelTable& table) noexcept;
+void fill_pillars(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::reference
