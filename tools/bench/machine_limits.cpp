@@ -11,6 +11,7 @@
 
 #ifndef S2D_MACHINE_LIMITS_ONCE
 #define S2D_MACHINE_LIMITS_ONCE
+#include <hwy/aligned_allocator.h>
 #include <hwy/targets.h>
 
 #include <algorithm>
@@ -45,6 +46,21 @@ double FmaLoop(std::int64_t iterations, float* sink) {
   return 2.0 * kChains * static_cast<double>(hn::Lanes(d)) * static_cast<double>(iterations);
 }
 
+// A STREAM-style copy: vector loads, non-temporal stores (no read for ownership of the
+// destination), as the memory-bound kernels write their large outputs.
+void StreamCopy(const float* from, float* to, std::size_t n) {
+  const hn::ScalableTag<float> d;
+  const std::size_t lanes = hn::Lanes(d);
+  for (std::size_t i = 0; i + 4 * lanes <= n; i += 4 * lanes) {
+    const auto a = hn::Load(d, from + i), b = hn::Load(d, from + i + lanes), c = hn::Load(d, from + i + 2 * lanes),
+               e = hn::Load(d, from + i + 3 * lanes);
+    hn::Stream(a, d, to + i);
+    hn::Stream(b, d, to + i + lanes);
+    hn::Stream(c, d, to + i + 2 * lanes);
+    hn::Stream(e, d, to + i + 3 * lanes);
+  }
+}
+
 // NOLINTNEXTLINE(google-readability-namespace-comments)
 }  // namespace HWY_NAMESPACE
 }  // namespace s2d::tools::bench
@@ -53,6 +69,7 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace s2d::tools::bench {
 HWY_EXPORT(FmaLoop);
+HWY_EXPORT(StreamCopy);
 
 namespace {
 
@@ -105,21 +122,31 @@ MachineLimits measure_machine_limits(int threads) {
     for (double f : flops) total += f;
     return total / seconds * 1e-9;
   });
-  // 256 MiB per thread: far beyond any cache, so this is DRAM bandwidth.
+  // 256 MiB per thread: far beyond any cache, so this is DRAM bandwidth. The better of
+  // libc's memcpy and a streaming vector copy: the limit is what the machine can do.
   constexpr std::size_t kBytes = std::size_t{256} << 20;
-  std::vector<std::unique_ptr<char[]>> from, to;
+  constexpr std::size_t kFloats = kBytes / sizeof(float);
+  std::vector<hwy::AlignedFreeUniquePtr<float[]>> from, to;
   for (int t = 0; t < threads; ++t) {
-    from.emplace_back(new char[kBytes]);
-    to.emplace_back(new char[kBytes]);
+    from.push_back(hwy::AllocateAligned<float>(kFloats));
+    to.push_back(hwy::AllocateAligned<float>(kFloats));
     std::memset(from.back().get(), 1, kBytes);  // first-touch outside the timing
     std::memset(to.back().get(), 2, kBytes);
   }
-  limits.copy_gbps = best_of(3, [&] {
-    const double seconds = run_threads(threads, [&](int t) {
-      std::memcpy(to[static_cast<std::size_t>(t)].get(), from[static_cast<std::size_t>(t)].get(), kBytes);
+  const auto copy_rate = [&](bool streaming) {
+    return best_of(3, [&] {
+      const double seconds = run_threads(threads, [&](int t) {
+        const auto i = static_cast<std::size_t>(t);
+        if (streaming) {
+          HWY_DYNAMIC_DISPATCH(StreamCopy)(from[i].get(), to[i].get(), kFloats);
+        } else {
+          std::memcpy(to[i].get(), from[i].get(), kBytes);
+        }
+      });
+      return 2.0 * static_cast<double>(kBytes) * threads / seconds * 1e-9;
     });
-    return 2.0 * static_cast<double>(kBytes) * threads / seconds * 1e-9;
-  });
+  };
+  limits.copy_gbps = std::max(copy_rate(false), copy_rate(true));
   return limits;
 }
 
