@@ -2,10 +2,18 @@
 # Highway variants (src/simd/) compiled for AVX2, AVX-512 and NEON, chosen once at init.
 s2d_add_library(s2d_kernels
   SOURCES
+    src/confidence.cpp
     src/conv_pack.cpp
+    src/detection.cpp
     src/kernel_table.cpp
+    src/reference/confidence_ref.cpp
     src/reference/conv_ref.cpp
+    src/reference/dense_ref.cpp
+    src/reference/detection_ref.cpp
+    src/simd/confidence_simd.cpp
     src/simd/conv_simd.cpp
+    src/simd/dense_simd.cpp
+    src/simd/detection_simd.cpp
   PUBLIC_DEPS s2d_platform
   PRIVATE_DEPS hwy::hwy)
 target_include_directories(s2d_kernels PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -39,6 +39,9 @@ KernelTable scalar_table() {
   KernelTable t;
   t.variant = Variant::kScalar;
   reference::fill_conv(t);
+  reference::fill_detection(t);
+  reference::fill_confidence(t);
+  reference::fill_dense(t);
   return t;
 }
 
@@ -48,6 +51,9 @@ KernelTable simd_table(Variant v) {
   hwy::SetSupportedTargetsForTest(hwy_target_of(v));
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   simd::fill_conv(t);
+  simd::fill_detection(t);
+  simd::fill_confidence(t);
+  simd::fill_dense(t);
   hwy::SetSupportedTargetsForTest(0);
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   return t;

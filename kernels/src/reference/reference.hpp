@@ -7,5 +7,8 @@
 namespace s2d::kernels::reference {
 
 void fill_conv(KernelTable& table) noexcept;
+void fill_detection(KernelTable& table) noexcept;
+void fill_confidence(KernelTable& table) noexcept;
+void fill_dense(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::reference

@@ -7,7 +7,7 @@
 
 namespace s2d::kernels {
 
-// nn.Linear: y[b] = act(W x[b] + bias), W [out][in].
+// nn.Linear: y[b] = act(W x[b] + bias), W [out][in]. `y` must not overlap `x`.
 struct LinearArgs {
   std::span<const float> x;       // [batch][in]
   std::span<const float> weight;  // [out][in]
@@ -16,6 +16,7 @@ struct LinearArgs {
   int in = 0;
   int out = 0;
   Activation activation = Activation::kNone;
+  std::span<const float> slopes;  // nn.PReLU: [out] or [1]; used only with kPrelu
   std::span<float> y;             // [batch][out]
 };
 using LinearFn = void (*)(const LinearArgs& args) noexcept;
@@ -30,12 +31,12 @@ struct GruCellArgs {
   std::span<const float> h;          // [batch][hidden]
   std::span<const float> weight_ih;  // [3 hidden][input]
   std::span<const float> weight_hh;  // [3 hidden][hidden]
-  std::span<const float> bias_ih;    // [3 hidden]
-  std::span<const float> bias_hh;    // [3 hidden]
+  std::span<const float> bias_ih;    // [3 hidden] or empty (GRUCell(bias=False))
+  std::span<const float> bias_hh;    // [3 hidden] or empty
   int batch = 1;
   int input = 0;
   int hidden = 0;
-  std::span<float> scratch;          // [6 hidden] per call
+  std::span<float> scratch;          // >= 6 hidden floats per call, caller-owned
   std::span<float> h_out;            // [batch][hidden], not overlapping h
 };
 using GruCellFn = void (*)(const GruCellArgs& args) noexcept;

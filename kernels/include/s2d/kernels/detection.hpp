@@ -31,6 +31,9 @@ struct Detection {
 // Top-k of a heatmap of logits (H x W x C): the `out.size()` highest-scoring cells with
 // sigmoid(logit) >= min_score, over all classes, in descending score; equal scores in
 // ascending (cell, class) order, so the result is deterministic. Returns how many.
+// Every variant scores with the same scalar sigmoid, 1 / (1 + exp(-logit)) in float, so
+// every variant returns the same candidates bit for bit. NaN logits are never selected.
+// H * W must fit in an int32 (cell indices).
 struct TopKArgs {
   ConstHwc logits;
   float min_score = 0.1F;
@@ -43,20 +46,30 @@ struct BoxGeometry {
   float y_min = -12.0F;
   float cell = 0.125F;
 };
+// Decodes candidate i into out[i] for i < min(candidates.size(), out.size()). `regression`
+// is the H x W x 8C map of the heatmap the candidates came from (same H and W). Sizes are
+// exp of the regressed logarithms, not clamped: a model that regresses nonsense gets boxes
+// that bev_iou treats as degenerate, never a crash.
 void decode_boxes(std::span<const Candidate> candidates, ConstHwc regression, const BoxGeometry& geometry,
                   std::span<Detection> out) noexcept;
 
-// Intersection over union of two boxes' BEV rectangles (exact, by polygon clipping).
+// Intersection over union of two boxes' BEV rectangles (exact, by polygon clipping in
+// double precision). Symmetric up to rounding; 1 for identical boxes; 0 for disjoint boxes
+// (0 up to rounding for boxes that only touch) and for degenerate ones: a length or width
+// that is not positive, or a centre, size or yaw that is not finite.
 [[nodiscard]] float bev_iou(const Detection& a, const Detection& b) noexcept;
 
 // Greedy NMS over boxes sorted by descending score: a box is dropped when its BEV IoU with
 // an already kept box of the same class exceeds `iou_threshold`. Writes the kept indices to
-// `kept` in order and returns their count. Up to kMaxNmsBoxes boxes.
+// `kept` in order and returns their count. Boxes are taken in the given order (the caller
+// sorts them; top_k's output is sorted); only the first kMaxNmsBoxes are considered, and
+// suppression stops once `kept` is full, so a smaller `kept` caps the number of detections.
+// Every variant returns exactly the indices of the scalar reference.
 inline constexpr std::size_t kMaxNmsBoxes = 512;
 struct NmsArgs {
   std::span<const Detection> boxes;
   float iou_threshold = 0.1F;
-  std::span<std::int32_t> kept;  // capacity >= boxes.size()
+  std::span<std::int32_t> kept;  // capacity >= boxes.size() to keep every survivor
 };
 using NmsFn = std::size_t (*)(const NmsArgs& args) noexcept;
 
