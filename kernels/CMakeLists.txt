@@ -3,16 +3,24 @@
 s2d_add_library(s2d_kernels
   SOURCES
     src/attention.cpp
+    src/confidence.cpp
     src/conv_pack.cpp
+    src/detection.cpp
     src/kernel_table.cpp
     src/pillars.cpp
     src/reference/attention_ref.cpp
+    src/reference/confidence_ref.cpp
     src/reference/conv_ref.cpp
+    src/reference/dense_ref.cpp
+    src/reference/detection_ref.cpp
     src/reference/pillars_ref.cpp
     src/reference/pooling_ref.cpp
     src/reference/warp_ref.cpp
     src/simd/attention_simd.cpp
+    src/simd/confidence_simd.cpp
     src/simd/conv_simd.cpp
+    src/simd/dense_simd.cpp
+    src/simd/detection_simd.cpp
     src/simd/pillars_simd.cpp
     src/simd/pooling_simd.cpp
     src/simd/warp_simd.cpp

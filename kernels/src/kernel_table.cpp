@@ -43,6 +43,9 @@ KernelTable scalar_table() {
   reference::fill_attention(t);
   reference::fill_pooling(t);
   reference::fill_pillars(t);
+  reference::fill_detection(t);
+  reference::fill_confidence(t);
+  reference::fill_dense(t);
   return t;
 }
 
@@ -56,6 +59,9 @@ KernelTable simd_table(Variant v) {
   simd::fill_attention(t);
   simd::fill_pooling(t);
   simd::fill_pillars(t);
+  simd::fill_detection(t);
+  simd::fill_confidence(t);
+  simd::fill_dense(t);
   hwy::SetSupportedTargetsForTest(0);
   hwy::GetChosenTarget().Update(hwy::SupportedTargets());
   return t;

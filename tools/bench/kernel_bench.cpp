@@ -19,6 +19,7 @@
 #include "bench/cases_core.hpp"
 #include "bench/cases_eigen.hpp"
 #include "bench/cases_pillars.hpp"
+#include "bench/cases_tail.hpp"
 #include "bench/machine_limits.hpp"
 #include "s2d/kernels/kernel_table.hpp"
 
@@ -239,6 +240,7 @@ int run_kernel_bench(const BenchOptions& options) {
     return 1;
   }
   std::vector<BenchCase> cases = core_cases(table, *arena, options.quick);
+  for (BenchCase& c : tail_cases(table)) cases.push_back(std::move(c));
   for (BenchCase& c : eigen_cases(options.quick)) cases.push_back(std::move(c));
   const auto wanted = [&](const char* name) {
     return options.only.empty() || std::find(options.only.begin(), options.only.end(), name) != options.only.end();
@@ -252,11 +254,7 @@ int run_kernel_bench(const BenchOptions& options) {
     }
     for (BenchCase& c : pillar_cases(table, sweep)) cases.push_back(std::move(c));
   }
-  if (!options.only.empty()) {
-    std::erase_if(cases, [&](const BenchCase& c) {
-      return std::find(options.only.begin(), options.only.end(), c.name) == options.only.end();
-    });
-  }
+  std::erase_if(cases, [&](const BenchCase& c) { return !wanted(c.name.c_str()); });
 
   PeerTable peers;
   if (options.peers) {

@@ -11,5 +11,8 @@ void fill_warp(KernelTable& table) noexcept;
 void fill_attention(KernelTable& table) noexcept;
 void fill_pooling(KernelTable& table) noexcept;
 void fill_pillars(KernelTable& table) noexcept;
+void fill_detection(KernelTable& table) noexcept;
+void fill_confidence(KernelTable& table) noexcept;
+void fill_dense(KernelTable& table) noexcept;
 
 }  // namespace s2d::kernels::reference

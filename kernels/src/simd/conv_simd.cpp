@@ -11,11 +11,11 @@
 #define HWY_TARGET_INCLUDE "simd/conv_simd.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
-#include <hwy/contrib/math/math-inl.h>
 
 #include <algorithm>
 
 #include "simd/simd.hpp"
+#include "simd/simd_math-inl.h"
 #include "zero_row.hpp"
 
 HWY_BEFORE_NAMESPACE();
@@ -46,7 +46,7 @@ HWY_INLINE V Activate(D d, V v, Activation a, V slope) {
     case Activation::kNone: return v;
     case Activation::kRelu: return hn::Max(v, hn::Zero(d));
     case Activation::kPrelu: return hn::IfThenElse(hn::Gt(v, hn::Zero(d)), v, hn::Mul(v, slope));
-    case Activation::kSigmoid: return hn::Div(hn::Set(d, 1.0F), hn::Add(hn::Set(d, 1.0F), hn::Exp(d, hn::Neg(v))));
+    case Activation::kSigmoid: return Sigmoid(d, v);
   }
   return v;
 }

@@ -343,6 +343,13 @@ TEST_P(ConvSimd, RowRangesComposeToTheWholeOutput) {
 INSTANTIATE_TEST_SUITE_P(Variants, ConvSimd, ::testing::ValuesIn(test::simd_variants()), test::variant_param_name);
 GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(ConvSimd);
 
+TEST(Variants, EveryTableHasEveryKernel) {
+  for (Variant v : supported_variants()) {
+    EXPECT_TRUE(kernel_table(v).complete()) << variant_name(v);
+    EXPECT_EQ(kernel_table(v).variant, v);
+  }
+}
+
 TEST(Variants, ScalarIsAlwaysThereAndLast) {
   const auto variants = supported_variants();
   ASSERT_FALSE(variants.empty());
