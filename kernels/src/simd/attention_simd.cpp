@@ -13,8 +13,10 @@
 #include <hwy/highway.h>
 #include <hwy/contrib/math/math-inl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <utility>
 
 #include "simd/simd.hpp"
 
@@ -121,6 +123,103 @@ HWY_INLINE void AttendCells(const Cell (&cells)[kCells], std::size_t agents, std
   }
 }
 
+// When a head spans whole vectors (head size a multiple of the vector width, e.g. one head
+// of 64 channels), the softmax runs with cells in lanes: a group of kLanes neighbouring
+// cells gets one score vector per agent (lane n = cell n), so max, exp and the weights cost
+// one vector operation per agent for the whole group instead of per cell, and the
+// confidence maps are read as one vector per agent. A group at the end of a
+// row shorter than kLanes repeats its last cell in the unused lanes (computed, never
+// stored). Software prefetching of later groups was measured and made it slower: the
+// hardware prefetchers follow these sequential streams.
+template <std::size_t kAgents>
+HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std::size_t count, std::size_t heads,
+                                  std::size_t d_head, float scale, bool stream) {
+  const D d;
+  const std::size_t chunks = d_head / kLanes;
+  // Cell n of the group is at base + n * stride in every map (the last cell repeated in
+  // the lanes beyond `count`); agents are compile-time so their accumulators and pointers
+  // stay in registers.
+  const auto last = static_cast<std::int64_t>(count - 1);
+  const auto cell = [last](std::size_t n) { return std::min(static_cast<std::int64_t>(n), last); };
+  const float* q = &a.query(y, x0, 0);
+  const std::int64_t q_step = a.query.stride(1);
+  float* out = &a.output(y, x0, 0);
+  const std::int64_t out_step = a.output.stride(1);
+  const float* k[kAgents];
+  const float* v[kAgents];
+  std::int64_t k_step[kAgents], v_step[kAgents];
+  V confidence[kAgents];
+  for (std::size_t j = 0; j < kAgents; ++j) {
+    k[j] = &a.keys[j](y, x0, 0);
+    v[j] = &a.values[j](y, x0, 0);
+    k_step[j] = a.keys[j].stride(1);
+    v_step[j] = a.values[j].stride(1);
+    const ConstHwc& map = a.confidence[j];
+    if (map.empty()) {
+      confidence[j] = hn::Set(d, 1.0F);
+    } else if (map.stride(1) == 1 && count == kLanes) {
+      confidence[j] = hn::LoadU(d, &map(y, x0, 0));
+    } else {
+      alignas(64) float c[kLanes];
+      for (std::size_t n = 0; n < kLanes; ++n) c[n] = map(y, x0 + static_cast<int>(cell(n)), 0);
+      confidence[j] = hn::Load(d, c);
+    }
+  }
+  alignas(64) float weight[kAgents][kLanes];
+  for (std::size_t h = 0; h < heads; ++h) {
+    const std::size_t first = h * d_head;
+    // Dot products cell by cell, all agents at once (their accumulators in registers); the
+    // scores then go through `weight` as scalars and come back as one vector per agent, a
+    // store-forwarding stall per agent amortised over the group. (Keeping all kLanes x
+    // kAgents accumulators for one transposed reduction spilled them and measured slower.)
+    for (std::size_t n = 0; n < kLanes; ++n) {
+      const std::int64_t m = cell(n);
+      V acc[kAgents];
+      for (std::size_t j = 0; j < kAgents; ++j) acc[j] = hn::Zero(d);
+      for (std::size_t c = 0; c < chunks; ++c) {
+        const std::size_t i = first + c * kLanes;
+        const V qv = hn::LoadU(d, q + m * q_step + static_cast<std::int64_t>(i));
+        for (std::size_t j = 0; j < kAgents; ++j) {
+          acc[j] = hn::MulAdd(qv, hn::LoadU(d, k[j] + m * k_step[j] + static_cast<std::int64_t>(i)), acc[j]);
+        }
+      }
+      for (std::size_t j = 0; j < kAgents; ++j) weight[j][n] = hn::GetLane(hn::SumOfLanes(d, acc[j])) * scale;
+    }
+    V top = hn::Load(d, weight[0]);
+    for (std::size_t j = 1; j < kAgents; ++j) top = hn::Max(top, hn::Load(d, weight[j]));
+    V e[kAgents];
+    V sum = hn::Zero(d);
+    for (std::size_t j = 0; j < kAgents; ++j) {
+      // Clamped so no result is denormal (see SoftmaxWeights).
+      e[j] = hn::Exp(d, hn::Max(hn::Sub(hn::Load(d, weight[j]), top), hn::Set(d, -80.0F)));
+      sum = hn::Add(sum, e[j]);
+    }
+    const V inv = hn::Div(hn::Set(d, 1.0F), sum);
+    for (std::size_t j = 0; j < kAgents; ++j) hn::Store(hn::Mul(hn::Mul(e[j], inv), confidence[j]), d, weight[j]);
+    for (std::size_t n = 0; n < count; ++n) {
+      const auto m = static_cast<std::int64_t>(n);
+      float* o = out + m * out_step + static_cast<std::int64_t>(first);
+      for (std::size_t c = 0; c < chunks; ++c) {
+        const auto i = static_cast<std::int64_t>(first + c * kLanes);
+        V acc = hn::Mul(hn::Set(d, weight[0][n]), hn::LoadU(d, v[0] + m * v_step[0] + i));
+        for (std::size_t j = 1; j < kAgents; ++j) acc = hn::MulAdd(hn::Set(d, weight[j][n]), hn::LoadU(d, v[j] + m * v_step[j] + i), acc);
+        if (stream) {
+          hn::Stream(acc, d, o + c * kLanes);
+        } else {
+          hn::StoreU(acc, d, o + c * kLanes);
+        }
+      }
+    }
+  }
+}
+
+template <std::size_t... kAgents>
+HWY_INLINE void AttendAcrossCellsFor(std::size_t agents, const AttentionCoreArgs& a, int y, int x0, std::size_t count,
+                                     std::size_t heads, std::size_t d_head, float scale, bool stream,
+                                     std::index_sequence<kAgents...>) {
+  ((agents == kAgents + 1 ? AttendAcrossCells<kAgents + 1>(a, y, x0, count, heads, d_head, scale, stream) : void()), ...);
+}
+
 // Software prefetch this many cells ahead on every input stream: with the ego query, up to
 // six key and six value maps and the output, more concurrent streams than the hardware
 // prefetchers follow reliably.
@@ -146,6 +245,16 @@ void AttentionRows(const AttentionCoreArgs& a) {
   const std::size_t d_head = static_cast<std::size_t>(a.query.shape(2)) / heads;
   const float scale = 1.0F / std::sqrt(static_cast<float>(d_head));
   const auto width = static_cast<int>(a.query.shape(1));
+  if (d_head % kLanes == 0 && kHeadLanes >= kLanes) {
+    for (int y = a.row_begin; y < a.row_end; ++y) {
+      for (int x = 0; x < width; x += static_cast<int>(kLanes)) {
+        const std::size_t count = std::min<std::size_t>(kLanes, static_cast<std::size_t>(width - x));
+        AttendAcrossCellsFor(agents, a, y, x, count, heads, d_head, scale, stream,
+                             std::make_index_sequence<kMaxAgents>());
+      }
+    }
+    return;
+  }
   for (int y = a.row_begin; y < a.row_end; ++y) {
     int x = 0;
     for (; x + static_cast<int>(kGroup) <= width; x += static_cast<int>(kGroup)) {
