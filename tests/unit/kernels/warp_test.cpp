@@ -121,7 +121,7 @@ TEST_P(WarpSimd, FlowWarpMatchesTheScalarReference) {
     auto flow = uniform(static_cast<std::size_t>(h * w * 2), seed++, -4.0F * static_cast<float>(std::max(h, w)),
                         4.0F * static_cast<float>(std::max(h, w)));
     for (std::size_t i = 0; i < flow.size(); i += 7) flow[i] *= 0.01F;  // and many small ones
-    flow[3] = std::numeric_limits<float>::infinity();
+    flow[flow.size() - 1] = std::numeric_limits<float>::infinity();
     PoisonedMap expected(h, w, c), actual(h, w, c);
     run_flow(kernel_table(Variant::kScalar), channels_last(in.data(), h, w, c), channels_last(flow.data(), h, w, 2),
              expected.view());
