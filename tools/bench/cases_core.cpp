@@ -1,5 +1,7 @@
 #include "bench/cases_core.hpp"
 
+#include "bench/machine_limits.hpp"
+
 #include <cmath>
 #include <memory>
 #include <tuple>
@@ -168,6 +170,29 @@ BenchCase attention(const kernels::KernelTable& k, platform::Arena& arena, int h
   return bc;
 }
 
+// The memory floor of the attention case without projections: read the agents' maps, write
+// one, no arithmetic beyond an add.
+BenchCase attention_floor(platform::Arena& arena, int h, int w, int c, int agents) {
+  const auto n = static_cast<std::size_t>(h) * static_cast<std::size_t>(w) * static_cast<std::size_t>(c);
+  auto inputs = std::make_shared<std::vector<const float*>>();
+  for (int j = 0; j < agents; ++j) inputs->push_back(random_floats(arena, n, 60 + static_cast<std::uint32_t>(j), -1, 1).data());
+  float* out = arena.allocate_array<float>(n).data();
+  BenchCase bc;
+  bc.name = "stream_floor_" + std::to_string(agents) + "in_1out";
+  bc.shape = shape_of(h, w, c);
+  bc.bytes = 4.0 * static_cast<double>(n) * (agents + 1);
+  bc.limit = "bandwidth";
+  bc.run = [inputs, out, h, w, c](int part, int parts) {
+    const auto [begin, end] = share(h, part, parts);
+    const auto row = static_cast<std::size_t>(w) * static_cast<std::size_t>(c);
+    std::vector<const float*> from(inputs->size());
+    for (std::size_t j = 0; j < from.size(); ++j) from[j] = (*inputs)[j] + static_cast<std::size_t>(begin) * row;
+    stream_sum(from.data(), static_cast<int>(from.size()), out + static_cast<std::size_t>(begin) * row,
+               static_cast<std::size_t>(end - begin) * row);
+  };
+  return bc;
+}
+
 BenchCase max_pool(const kernels::KernelTable& k, platform::Arena& arena, int h, int w, int c) {
   const ConstHwc in = channels_last<const float>(random_floats(arena, static_cast<std::size_t>(h * w * c), 13, -1, 1).data(), h, w, c);
   const Hwc out = channels_last(arena.allocate_array<float>(static_cast<std::size_t>(h * w * c / 4)).data(), h / 2, w / 2, c);
@@ -197,6 +222,7 @@ std::vector<BenchCase> core_cases(const kernels::KernelTable& table, platform::A
   cases.push_back(affine_warp(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64));
   cases.push_back(attention(table, arena, 96, 288, 64, 5, 8, true));
   cases.push_back(attention(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64, 5, 1, false));
+  cases.push_back(attention_floor(arena, quick ? 96 : 192, quick ? 288 : 576, 64, 5));
   cases.push_back(max_pool(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64));
   return cases;
 }

@@ -61,6 +61,18 @@ void StreamCopy(const float* from, float* to, std::size_t n) {
   }
 }
 
+// out = sum of `count` inputs, streaming: the least any kernel that reads those maps and
+// writes one can do, and so the floor of a memory-bound kernel with that access pattern.
+void StreamSum(const float* const* inputs, int count, float* out, std::size_t n) {
+  const hn::ScalableTag<float> d;
+  const std::size_t lanes = hn::Lanes(d);
+  for (std::size_t i = 0; i + lanes <= n; i += lanes) {
+    auto s = hn::LoadU(d, inputs[0] + i);
+    for (int j = 1; j < count; ++j) s = hn::Add(s, hn::LoadU(d, inputs[j] + i));
+    hn::Stream(s, d, out + i);
+  }
+}
+
 // NOLINTNEXTLINE(google-readability-namespace-comments)
 }  // namespace HWY_NAMESPACE
 }  // namespace s2d::tools::bench
@@ -70,6 +82,11 @@ HWY_AFTER_NAMESPACE();
 namespace s2d::tools::bench {
 HWY_EXPORT(FmaLoop);
 HWY_EXPORT(StreamCopy);
+HWY_EXPORT(StreamSum);
+
+void stream_sum(const float* const* inputs, int count, float* out, std::size_t n) {
+  HWY_DYNAMIC_DISPATCH(StreamSum)(inputs, count, out, n);
+}
 
 namespace {
 

@@ -14,4 +14,9 @@ struct MachineLimits {
 
 [[nodiscard]] MachineLimits measure_machine_limits(int threads);
 
+// out[i] = sum of inputs[j][i]: vector loads and non-temporal stores, nothing else. Timed as
+// a case of its own, it is the floor of any kernel that reads the same maps and writes one
+// (the attention core without projections reads N agents' maps and writes one).
+void stream_sum(const float* const* inputs, int count, float* out, std::size_t n);
+
 }  // namespace s2d::tools::bench
