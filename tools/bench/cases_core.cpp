@@ -185,9 +185,9 @@ BenchCase attention_floor(platform::Arena& arena, int h, int w, int c, int agent
   bc.run = [inputs, out, h, w, c](int part, int parts) {
     const auto [begin, end] = share(h, part, parts);
     const auto row = static_cast<std::size_t>(w) * static_cast<std::size_t>(c);
-    std::vector<const float*> from(inputs->size());
-    for (std::size_t j = 0; j < from.size(); ++j) from[j] = (*inputs)[j] + static_cast<std::size_t>(begin) * row;
-    stream_sum(from.data(), static_cast<int>(from.size()), out + static_cast<std::size_t>(begin) * row,
+    std::array<const float*, kernels::kMaxAgents> from{};
+    for (std::size_t j = 0; j < inputs->size(); ++j) from[j] = (*inputs)[j] + static_cast<std::size_t>(begin) * row;
+    stream_sum(from.data(), static_cast<int>(inputs->size()), out + static_cast<std::size_t>(begin) * row,
                static_cast<std::size_t>(end - begin) * row);
   };
   return bc;
