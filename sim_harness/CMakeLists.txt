@@ -1,4 +1,7 @@
-# Synthetic world, LiDAR ray casting, dynamics, scenarios, metrics (the SIL harness issue).
-# The target exists now so that the chain drivers <- sim_harness <- tools is in place.
-add_library(s2d_sim_harness INTERFACE)
-target_link_libraries(s2d_sim_harness INTERFACE s2d_drivers)
+# The software-in-loop world: town, actors, dynamics, LiDAR, scenarios, expert, metrics,
+# datasets. It drives runtimes; nothing below it may include it.
+s2d_add_library(s2d_sim_harness
+  SOURCES
+    src/geometry.cpp
+    src/random.cpp
+  PUBLIC_DEPS s2d_drivers)

@@ -46,3 +46,10 @@ s2d_add_test(drivers_unit_tests
   LIBS s2d_drivers
   LABELS unit drivers
   SHARED_DATA)
+
+s2d_add_test(sim_unit_tests
+  SOURCES
+    sim/geometry_test.cpp
+    sim/random_test.cpp
+  LIBS s2d_sim_harness
+  LABELS unit sil)
