@@ -4,4 +4,5 @@ s2d_add_library(s2d_sim_harness
   SOURCES
     src/geometry.cpp
     src/random.cpp
+    src/traffic_models.cpp
   PUBLIC_DEPS s2d_drivers)

@@ -1,0 +1,35 @@
+#pragma once
+// The longitudinal models of background traffic, as pure functions of the situation so they
+// can be tested by hand and reused by every actor kind.
+
+namespace s2d::sim {
+
+// Intelligent Driver Model (Treiber, Hennecke, Helbing, Phys. Rev. E 62, 2000):
+//   a = a_max [1 - (v / v0)^delta - (s* / s)^2],  s* = s0 + v T + v dv / (2 sqrt(a_max b))
+// with dv = v - v_leader (approach rate) and s the bumper-to-bumper gap.
+struct IdmParams {
+  double desired_speed = 10.0;  // v0, m/s (set from the lane's speed limit and the driver)
+  double time_headway = 1.5;    // T, s
+  double min_gap = 2.0;         // s0, m
+  double max_accel = 1.5;       // a_max, m/s^2
+  double comfort_decel = 2.0;   // b, m/s^2
+  double exponent = 4.0;        // delta
+  double max_decel = 8.0;       // physical limit the result is clamped to, m/s^2
+};
+
+// No leader: pass gap = +infinity (then only the free-road term acts).
+[[nodiscard]] double idm_acceleration(const IdmParams& p, double speed, double gap, double leader_speed) noexcept;
+
+// The deceleration needed to stop within `distance` from `speed` (v^2 / 2d), for deciding
+// whether a vehicle can still yield at a conflict point or is committed.
+[[nodiscard]] double stopping_decel(double speed, double distance) noexcept;
+
+// Gap acceptance at an unsignalised conflict: an approaching road user goes when the other
+// road user's time to reach the conflict point exceeds our own clearing time plus a
+// critical gap; otherwise it yields (treats the conflict point as a standing leader).
+struct GapAcceptance {
+  double critical_gap = 2.5;  // s
+};
+[[nodiscard]] bool accepts_gap(const GapAcceptance& g, double our_time_to_clear, double their_time_to_arrive) noexcept;
+
+}  // namespace s2d::sim
