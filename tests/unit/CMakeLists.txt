@@ -51,5 +51,6 @@ s2d_add_test(sim_unit_tests
   SOURCES
     sim/geometry_test.cpp
     sim/random_test.cpp
+    sim/vehicle_dynamics_test.cpp
   LIBS s2d_sim_harness
   LABELS unit sil)
