@@ -3,6 +3,7 @@
 s2d_add_library(s2d_sim_harness
   SOURCES
     src/geometry.cpp
+    src/localisation.cpp
     src/random.cpp
     src/vehicle_dynamics.cpp
   PUBLIC_DEPS s2d_drivers)
