@@ -4,6 +4,8 @@ s2d_add_library(s2d_sim_harness
   SOURCES
     src/geometry.cpp
     src/localisation.cpp
+    src/metrics.cpp
     src/random.cpp
     src/vehicle_dynamics.cpp
-  PUBLIC_DEPS s2d_drivers)
+  PUBLIC_DEPS s2d_drivers
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)

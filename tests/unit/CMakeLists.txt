@@ -51,7 +51,8 @@ s2d_add_test(sim_unit_tests
   SOURCES
     sim/geometry_test.cpp
     sim/localisation_test.cpp
+    sim/metrics_test.cpp
     sim/random_test.cpp
     sim/vehicle_dynamics_test.cpp
-  LIBS s2d_sim_harness
+  LIBS s2d_sim_harness nlohmann_json::nlohmann_json
   LABELS unit sil)
