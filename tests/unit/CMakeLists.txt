@@ -50,7 +50,10 @@ s2d_add_test(drivers_unit_tests
 s2d_add_test(sim_unit_tests
   SOURCES
     sim/geometry_test.cpp
+    sim/localisation_test.cpp
+    sim/metrics_test.cpp
     sim/random_test.cpp
     sim/traffic_models_test.cpp
-  LIBS s2d_sim_harness
+    sim/vehicle_dynamics_test.cpp
+  LIBS s2d_sim_harness nlohmann_json::nlohmann_json
   LABELS unit sil)
