@@ -3,5 +3,6 @@
 s2d_add_library(s2d_sim_harness
   SOURCES
     src/geometry.cpp
+    src/lidar.cpp
     src/random.cpp
   PUBLIC_DEPS s2d_drivers)

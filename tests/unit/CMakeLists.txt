@@ -50,6 +50,7 @@ s2d_add_test(drivers_unit_tests
 s2d_add_test(sim_unit_tests
   SOURCES
     sim/geometry_test.cpp
+    sim/lidar_test.cpp
     sim/random_test.cpp
   LIBS s2d_sim_harness
   LABELS unit sil)
