@@ -14,12 +14,13 @@ add_executable(s2d-runtime s2d_runtime/main.cpp)
 target_link_libraries(s2d-runtime PRIVATE s2d_runtime_app s2d_cli s2d_alloc_hooks s2d_warnings)
 
 # The benchmarks behind `s2d bench kernels`: cases, the machine's limits, and the peers.
-add_library(s2d_bench STATIC bench/cases_core.cpp bench/cases_eigen.cpp bench/cases_pillars.cpp bench/cases_tail.cpp
+add_library(s2d_bench STATIC bench/cases_core.cpp bench/cases_eigen.cpp bench/cases_lidar.cpp bench/cases_pillars.cpp
+  bench/cases_tail.cpp
   bench/kernel_bench.cpp
   bench/machine_limits.cpp)
 target_include_directories(s2d_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(s2d_bench PRIVATE S2D_DEFAULT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(s2d_bench PUBLIC s2d_kernels PRIVATE hwy::hwy opencv_core opencv_imgproc
+target_link_libraries(s2d_bench PUBLIC s2d_kernels s2d_sim_harness PRIVATE hwy::hwy opencv_core opencv_imgproc
   nlohmann_json::nlohmann_json Eigen3::Eigen s2d_warnings)
 # Eigen's packet math is fixed at compile time: build the comparison for AVX-512 (it only
 # runs where the CPU has it), so Eigen is measured at its best on this machine. GCC 12 warns
