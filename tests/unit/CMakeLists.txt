@@ -51,5 +51,9 @@ s2d_add_test(sim_unit_tests
   SOURCES
     sim/geometry_test.cpp
     sim/random_test.cpp
-  LIBS s2d_sim_harness
+    sim/render_test.cpp
+    sim/road_network_test.cpp
+    sim/town_test.cpp
+  # OpenCV here only to read rendered PNGs back.
+  LIBS s2d_sim_harness opencv_core opencv_imgcodecs
   LABELS unit sil)

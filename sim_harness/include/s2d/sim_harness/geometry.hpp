@@ -62,6 +62,7 @@ struct Box3 {
     const Vec2 l = pose.to_local(p);
     return std::abs(l.x) <= 0.5 * length && std::abs(l.y) <= 0.5 * width;
   }
+  friend constexpr bool operator==(const Box3& a, const Box3& b) noexcept = default;
 };
 
 // Footprints overlap (separating axis test on the two rectangles).
