@@ -7,7 +7,11 @@ s2d_add_library(s2d_sim_harness
     src/localisation.cpp
     src/metrics.cpp
     src/random.cpp
+    src/render.cpp
+    src/road_network.cpp
+    src/town.cpp
     src/traffic_models.cpp
     src/vehicle_dynamics.cpp
   PUBLIC_DEPS s2d_drivers
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  # OpenCV for rendering only; the public headers do not expose it.
+  PRIVATE_DEPS nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)

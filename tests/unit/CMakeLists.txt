@@ -54,7 +54,11 @@ s2d_add_test(sim_unit_tests
     sim/localisation_test.cpp
     sim/metrics_test.cpp
     sim/random_test.cpp
+    sim/render_test.cpp
+    sim/road_network_test.cpp
+    sim/town_test.cpp
     sim/traffic_models_test.cpp
     sim/vehicle_dynamics_test.cpp
-  LIBS s2d_sim_harness nlohmann_json::nlohmann_json
+  # OpenCV here only to read rendered PNGs back.
+  LIBS s2d_sim_harness nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
   LABELS unit sil)
