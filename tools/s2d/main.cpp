@@ -9,6 +9,7 @@
 
 #include "app/runtime_app.hpp"
 #include "bench/kernel_bench.hpp"
+#include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
 
 namespace {
@@ -108,6 +109,19 @@ int bench_kernels(int argc, const char* const* argv) {
   return tools::bench::run_kernel_bench(options);
 }
 
+int bench_sil(int argc, const char* const* argv) {
+  tools::bench::SilBenchOptions options;
+  std::uint64_t threads = 1;
+  tools::ArgParser parser("s2d bench sil",
+                          "Times the software-in-loop harness: one 64 x 1024 LiDAR sweep of a town scene with 60\n"
+                          "actors and 100 static occluders (the issue's bound is 10 ms on one core).");
+  parser.integer("threads", "N", "also time on N threads together (default 1)", &threads, 1, 64);
+  parser.text("json", "PATH", "write the records as JSON ('-' for stdout)", &options.json_path);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  options.threads = static_cast<int>(threads);
+  return tools::bench::run_sil_bench(options);
+}
+
 struct Command {
   const char* group;
   const char* name;
@@ -119,6 +133,7 @@ constexpr Command kCommands[] = {
     {"config", "check", "validate a runtime configuration file", config_check},
     {"bench", "cycle", "lockstep timing of the whole cycle over recorded scans", bench_cycle},
     {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
+    {"bench", "sil", "speed of the SIL harness (LiDAR sweep)", bench_sil},
 };
 
 void print_help() {
