@@ -2,16 +2,20 @@
 # datasets. It drives runtimes; nothing below it may include it.
 s2d_add_library(s2d_sim_harness
   SOURCES
+    src/actors.cpp
     src/geometry.cpp
     src/lidar.cpp
     src/localisation.cpp
     src/metrics.cpp
+    src/path_corridor.cpp
     src/random.cpp
     src/render.cpp
+    src/right_of_way.cpp
     src/road_network.cpp
     src/town.cpp
     src/traffic_models.cpp
     src/vehicle_dynamics.cpp
+    src/world.cpp
   PUBLIC_DEPS s2d_drivers
   # OpenCV for rendering only; the public headers do not expose it.
   PRIVATE_DEPS nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs)

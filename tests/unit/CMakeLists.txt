@@ -59,6 +59,7 @@ s2d_add_test(sim_unit_tests
     sim/town_test.cpp
     sim/traffic_models_test.cpp
     sim/vehicle_dynamics_test.cpp
+    sim/world_test.cpp
   # OpenCV here only to read rendered PNGs back.
   LIBS s2d_sim_harness nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
   LABELS unit sil)

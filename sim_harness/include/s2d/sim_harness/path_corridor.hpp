@@ -1,0 +1,88 @@
+#pragma once
+// What is in the way: the queries that background traffic and the expert share, so both
+// keep their distance by the same rule. A road user's path ahead is a list of samples of
+// the line its footprint centre will follow; its corridor is that line widened by half its
+// own width plus a margin. Any body whose footprint reaches into the corridor ahead is a
+// leader (IDM follows it); pedestrians and bicycles are also predicted a few seconds ahead
+// at constant velocity, and a body that will be in the corridor by the time we get there is
+// treated as standing where it will enter.
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include "s2d/sim_harness/actors.hpp"
+#include "s2d/sim_harness/geometry.hpp"
+#include "s2d/sim_harness/road_network.hpp"
+
+namespace s2d::sim {
+
+struct PathSample {
+  Vec2 p;
+  Vec2 tangent{1.0, 0.0};  // unit, the direction of travel
+  double s = 0.0;          // along the path from the road user's footprint centre
+
+  [[nodiscard]] double heading() const noexcept { return std::atan2(tangent.y, tangent.x); }
+};
+
+// A body as a corridor query sees it.
+struct CorridorBody {
+  std::uint32_t id = 0;
+  ActorClass cls = ActorClass::kVehicle;
+  Box3 box;
+  Vec2 velocity;
+  bool predict = false;  // extrapolate at constant velocity (pedestrians, bicycles)
+};
+
+struct CorridorQuery {
+  std::uint32_t self_id = 0;       // skipped
+  double half_width = 1.3;         // of the corridor: own half width + a lateral margin
+  double front_offset = 2.4;       // path s = 0 to the own front bumper
+  double speed = 0.0;              // own speed now, for the timing of predicted conflicts
+  double own_length = 4.8;
+  double horizon_s = 4.0;          // how far ahead predicted bodies are followed
+  double step_s = 0.25;
+  double pass_margin_s = 1.0;      // passing a predicted crossing point this much earlier is safe
+};
+
+struct Obstruction {
+  bool found = false;
+  double gap = std::numeric_limits<double>::infinity();  // own front bumper to its near face, along the path
+  double speed_along = 0.0;  // its speed along the path (0 for a predicted entry point)
+  std::uint32_t id = 0;
+  ActorClass cls = ActorClass::kVehicle;
+  bool predicted = false;    // it is not in the corridor yet, but will be
+  double lateral = 0.0;      // of its centre from the path (at its current position)
+  double half_across = 0.0;  // its half extent across the path
+};
+
+// Where a body is relative to a path: the nearest sample's frame.
+struct PathPosition {
+  double s = 0.0;        // along the path, of the body's centre
+  double lateral = 0.0;  // + left
+  double half_along = 0.0;
+  double half_across = 0.0;
+  bool on_path = false;  // projects inside the sampled stretch (not beyond its ends)
+};
+
+[[nodiscard]] PathPosition locate_on_path(std::span<const PathSample> path, const Box3& box) noexcept;
+
+// The nearest body that is, or by prediction will be, in the corridor ahead.
+[[nodiscard]] Obstruction find_obstruction(std::span<const PathSample> path, std::span<const CorridorBody> bodies,
+                                           const CorridorQuery& query) noexcept;
+
+// True when no body other than `ignore` (and `self`) reaches into the band
+// [lateral_lo, lateral_hi] x [s_from, s_to] of the path: room to pass.
+[[nodiscard]] bool band_clear(std::span<const PathSample> path, std::span<const CorridorBody> bodies, double lateral_lo,
+                              double lateral_hi, double s_from, double s_to, std::uint32_t self_id,
+                              std::uint32_t ignore_id) noexcept;
+
+// Samples of a lane path: from `station` on lanes[0] forward for `length` metres, every
+// `spacing` metres, shifted `lateral` metres left of the centre lines. Stops early where the
+// lane path ends. `out` is cleared first (its capacity is reused).
+void sample_lane_path(const RoadNetwork& net, std::span<const int> lanes, double station, double lateral, double length,
+                      double spacing, std::vector<PathSample>& out);
+
+}  // namespace s2d::sim

@@ -1,0 +1,167 @@
+#include "s2d/sim_harness/world.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <numbers>
+
+namespace s2d::sim {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+std::shared_ptr<const Town> default_town() {
+  static const std::shared_ptr<const Town> town = [] {
+    auto t = generate_town(TownSpec{}, 1);
+    if (!t) {
+      ADD_FAILURE() << t.error().message;
+      return std::make_shared<const Town>();
+    }
+    return std::make_shared<const Town>(std::move(*t));
+  }();
+  return town;
+}
+
+WorldConfig quiet_config() {
+  WorldConfig c;
+  c.sensing.enabled = false;
+  return c;
+}
+
+World make_world(std::uint64_t seed = 1, WorldConfig config = quiet_config()) {
+  auto w = World::create(default_town(), config, seed);
+  if (!w) ADD_FAILURE() << w.error().message;
+  return std::move(*w);
+}
+
+// The longest road lane (not a connector) of the town.
+int longest_road_lane(const RoadNetwork& net) {
+  int best = -1;
+  for (const Lane& l : net.lanes())
+    if (!l.is_connector() && (best < 0 || l.length() > net.lane(best).length())) best = l.id;
+  return best;
+}
+
+// Pairs of vehicles or bicycles whose footprints overlap now.
+int overlapping_pairs(const World& w, std::string* what = nullptr) {
+  int n = 0;
+  const auto& objs = w.objects();
+  for (std::size_t i = 0; i < objs.size(); ++i)
+    for (std::size_t j = i + 1; j < objs.size(); ++j) {
+      if (objs[i].cls == ActorClass::kPedestrian || objs[j].cls == ActorClass::kPedestrian) continue;
+      if (norm(objs[i].box.pose.position() - objs[j].box.pose.position()) > 12.0) continue;
+      if (footprints_overlap(objs[i].box, objs[j].box)) {
+        ++n;
+        if (what) {
+          char buf[200];
+          std::snprintf(buf, sizeof buf, "t=%.2f ids %u (%.1f,%.1f) and %u (%.1f,%.1f)\n", w.time_s(), objs[i].track_id,
+                        objs[i].box.pose.x, objs[i].box.pose.y, objs[j].track_id, objs[j].box.pose.x, objs[j].box.pose.y);
+          *what += buf;
+        }
+      }
+    }
+  return n;
+}
+
+void populate_traffic(World& w, int vehicles, double spacing, std::uint64_t seed) {
+  const auto spawns = w.town().vehicle_spawn_points(spacing);
+  Rng r = Rng(seed).stream("test/spawn");
+  std::vector<LanePoint> chosen;
+  for (const LanePoint& p : spawns) {
+    if (static_cast<int>(chosen.size()) >= vehicles) break;
+    if (!r.bernoulli(0.5)) continue;
+    chosen.push_back(p);
+  }
+  for (const LanePoint& p : chosen) {
+    VehicleSpawn s;
+    s.at = p;
+    s.speed = 5.0;
+    w.add_vehicle(s);
+  }
+}
+
+TEST(World, IdmFollowingInADenseLaneHasNoRearEndCollisions) {
+  World w = make_world();
+  const RoadNetwork& net = w.network();
+  const int lane = longest_road_lane(net);
+  ASSERT_GE(lane, 0);
+  ASSERT_GT(net.lane(lane).length(), 125.0);
+  // Ten cars at 8 m/s with 10 m between centres (0.7 s headway), towards a
+  // pedestrian standing in the lane: the platoon must stop one behind the other, then start
+  // again when the pedestrian walks off at t = 25 s.
+  for (int k = 0; k < 10; ++k) {
+    VehicleSpawn s;
+    s.at = {lane, 6.0 + 10.0 * k};
+    s.speed = 8.0;
+    s.body = VehicleBody::kCar;
+    w.add_vehicle(s);
+  }
+  const Pose2 block = net.pose_at(lane, 122.0);
+  ScriptedWalkerSpawn ped;
+  ped.path = {block.position(), block.to_parent({0.0, 8.0})};
+  ped.speed = 1.4;
+  ped.trigger.agent = -1;
+  ped.trigger.at_time_s = 25.0;
+  w.add_scripted_walker(ped);
+  std::string what;
+  int overlaps = 0;
+  double slowest_at_20 = 1e9, fastest_at_20 = 0.0;
+  for (int step = 0; step < 20 * 60; ++step) {
+    w.step();
+    overlaps += overlapping_pairs(w, overlaps < 3 ? &what : nullptr);
+    if (step == 20 * 20) {
+      for (const Actor& a : w.actors()) {
+        if (a.cls != ActorClass::kVehicle) continue;
+        slowest_at_20 = std::min(slowest_at_20, a.speed);
+        fastest_at_20 = std::max(fastest_at_20, a.speed);
+      }
+    }
+  }
+  EXPECT_EQ(overlaps, 0) << what;
+  EXPECT_LT(fastest_at_20, 1.0) << "the platoon has queued behind the pedestrian";
+  // Moving again after the pedestrian has gone.
+  int moving = 0;
+  for (const Actor& a : w.actors()) moving += a.cls == ActorClass::kVehicle && a.speed > 2.0 ? 1 : 0;
+  EXPECT_GE(moving, 5);
+  (void)slowest_at_20;
+}
+
+TEST(World, IntersectionsFlowWithoutDeadlockOverALongRun) {
+  World w = make_world(3);
+  populate_traffic(w, 60, 10.0, 3);
+  std::string what;
+  int overlaps = 0;
+  std::vector<double> odometer(w.actors().size(), 0.0);
+  std::vector<Vec2> last(w.actors().size());
+  for (std::size_t i = 0; i < last.size(); ++i) last[i] = w.actors()[i].box.pose.position();
+  double stuck_worst = 0.0;
+  std::vector<double> still(w.actors().size(), 0.0);
+  const int steps = 20 * 300;  // five minutes
+  for (int step = 0; step < steps; ++step) {
+    w.step();
+    overlaps += overlapping_pairs(w, overlaps < 3 ? &what : nullptr);
+    for (std::size_t i = 0; i < last.size(); ++i) {
+      const Actor& a = w.actors()[i];
+      odometer[i] += norm(a.box.pose.position() - last[i]);
+      last[i] = a.box.pose.position();
+      still[i] = a.speed < 0.1 ? still[i] + w.config().dt : 0.0;
+      stuck_worst = std::max(stuck_worst, still[i]);
+    }
+  }
+  double total = 0.0;
+  for (double d : odometer) total += d;
+  std::printf("[ world    ] 60 vehicles, 300 s: mean distance %.0f m, longest standstill %.1f s, %llu overtakes\n",
+              total / static_cast<double>(odometer.size()), stuck_worst,
+              static_cast<unsigned long long>(w.counters().overtakes_started));
+  EXPECT_EQ(overlaps, 0) << what;
+  // Everybody keeps moving: no vehicle stands for more than a minute, and on average they
+  // cover most of the distance free driving would.
+  EXPECT_LT(stuck_worst, 60.0);
+  EXPECT_GT(total / static_cast<double>(odometer.size()), 0.5 * 300.0 * 7.0);
+}
+
+}  // namespace
+}  // namespace s2d::sim
