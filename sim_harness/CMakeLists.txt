@@ -3,6 +3,7 @@
 s2d_add_library(s2d_sim_harness
   SOURCES
     src/actors.cpp
+    src/expert.cpp
     src/geometry.cpp
     src/lidar.cpp
     src/localisation.cpp

@@ -148,6 +148,34 @@ bool band_clear(std::span<const PathSample> path, std::span<const CorridorBody> 
   return true;
 }
 
+OvertakePlan plan_overtake(const Obstruction& bicycle, const OvertakeRequest& r) noexcept {
+  OvertakePlan plan;
+  const double relative = r.free_speed - std::max(bicycle.speed_along, 0.0);
+  if (relative < 1.5) return plan;
+  // From behind it to 4 m ahead of it, with 4 m to spare before pulling out.
+  const double pass_length = bicycle.gap + 2.0 + r.own_length + 8.0;
+  const double pass_time = pass_length / relative;
+  const double travel = pass_time * r.free_speed;
+  if (travel + 5.0 > r.lane_remaining) return plan;
+  const double hw = r.own_half_width;
+  if (r.has_left_neighbour) {
+    plan.offset = r.lane_width;
+    plan.band_lo = plan.offset - hw - 0.3;
+    plan.band_hi = plan.offset + hw + 0.3;
+    plan.s_from = -25.0;
+    plan.s_to = travel + 10.0;
+  } else {
+    plan.offset = bicycle.lateral + bicycle.half_across + r.clearance + hw;
+    if (plan.offset > 0.5 * r.lane_width) return plan;
+    plan.band_lo = plan.offset - hw - 0.3;
+    plan.band_hi = plan.offset + hw + 0.5;
+    plan.s_from = 0.0;
+    plan.s_to = travel + r.oncoming_speed * pass_time + 10.0;
+  }
+  plan.feasible = true;
+  return plan;
+}
+
 void sample_lane_path(const RoadNetwork& net, std::span<const int> lanes, double station, double lateral, double length,
                       double spacing, std::vector<PathSample>& out) {
   // Walks the lanes' own samples forward instead of searching for every station: this runs

@@ -645,37 +645,22 @@ void World::consider_overtaking(Actor& a, const Obstruction& leader) {
   }
   if (!leader.found || leader.cls != ActorClass::kBicycle || leader.predicted || leader.gap > 25.0) return;
   if (lane.is_connector()) return;
-  const double v_free = advisory_speed(a);
-  const double relative = v_free - std::max(leader.speed_along, 0.0);
-  if (relative < 1.5) return;
-  const double pass_length = leader.gap + 2.0 + a.size.length + 8.0;
-  const double pass_time = pass_length / relative;
-  const double travel = pass_time * v_free;
-  const double remaining = lane.length() - l.station - 0.5 * a.size.length;
-  if (travel + 5.0 > remaining) return;
-  double offset, lo, hi, s_from, s_to;
-  if (lane.left_neighbour >= 0) {
-    // Multi-lane road: into the next lane, watching for traffic coming up behind in it.
-    offset = lane.width;
-    lo = offset - hw - 0.3;
-    hi = offset + hw + 0.3;
-    s_from = -25.0;
-    s_to = travel + 10.0;
-  } else {
-    // One lane: beside the bicycle with the clearance, over the centre line if need be, and
-    // only with the oncoming lane free for as long as the pass takes.
-    offset = leader.lateral + leader.half_across + config_.traffic.overtake_clearance + hw;
-    if (offset > 0.5 * lane.width) return;
-    lo = offset - hw - 0.3;
-    hi = offset + hw + 0.5;
-    s_from = 0.0;
-    s_to = travel + config_.traffic.oncoming_speed_assumed * pass_time + 10.0;
-  }
-  sample_lane_path(net, l.path, l.station, 0.0, s_to + 5.0, 2.0, long_path_scratch_);
-  if (long_path_scratch_.empty() || long_path_scratch_.back().s < s_to) return;
-  if (!band_clear(long_path_scratch_, bodies_, lo, hi, s_from, s_to, a.track_id, leader.id)) return;
+  OvertakeRequest request;
+  request.own_half_width = hw;
+  request.own_length = a.size.length;
+  request.free_speed = advisory_speed(a);
+  request.lane_width = lane.width;
+  request.has_left_neighbour = lane.left_neighbour >= 0;
+  request.lane_remaining = lane.length() - l.station - 0.5 * a.size.length;
+  request.clearance = config_.traffic.overtake_clearance;
+  request.oncoming_speed = config_.traffic.oncoming_speed_assumed;
+  const OvertakePlan plan = plan_overtake(leader, request);
+  if (!plan.feasible) return;
+  sample_lane_path(net, l.path, l.station, 0.0, plan.s_to + 5.0, 2.0, long_path_scratch_);
+  if (long_path_scratch_.empty() || long_path_scratch_.back().s < plan.s_to) return;
+  if (!band_clear(long_path_scratch_, bodies_, plan.band_lo, plan.band_hi, plan.s_from, plan.s_to, a.track_id, leader.id)) return;
+  l.lateral_target = plan.offset;
   l.overtaking = static_cast<std::int32_t>(leader.id);
-  l.lateral_target = offset;
   ++counters_.overtakes_started;
 }
 

@@ -79,6 +79,34 @@ struct PathPosition {
                               double lateral_hi, double s_from, double s_to, std::uint32_t self_id,
                               std::uint32_t ignore_id) noexcept;
 
+// Passing a bicycle: where to ride and which stretch must be free. On a road with a
+// same-direction lane to the left the pass is a move into that lane (watching traffic that
+// comes up behind in it); on a single lane it is a shift left that keeps `clearance` to the
+// bicycle, over the centre line if need be (the centre of the vehicle stays in its own lane),
+// with the oncoming lane free for as long as the pass takes at `oncoming_speed`.
+struct OvertakeRequest {
+  double own_half_width = 0.93;
+  double own_length = 4.93;
+  double free_speed = 8.3;       // what the vehicle would drive without the bicycle
+  double lane_width = 3.5;
+  bool has_left_neighbour = false;
+  double lane_remaining = 0.0;   // front bumper to the end of the current road lane
+  double clearance = 1.0;
+  double oncoming_speed = 10.0;
+};
+
+struct OvertakePlan {
+  bool feasible = false;
+  double offset = 0.0;           // lateral position to pass at, + left of the lane centre
+  double band_lo = 0.0, band_hi = 0.0;  // the lateral band that must be free
+  double s_from = 0.0, s_to = 0.0;      // along the path
+};
+
+// The geometry of a pass of `bicycle` (an obstruction found on a path at lateral 0): not
+// feasible when the bicycle is not slower by 1.5 m/s or the pass cannot end before the lane
+// does. The caller then checks band_clear() over [s_from, s_to] on a path that long.
+[[nodiscard]] OvertakePlan plan_overtake(const Obstruction& bicycle, const OvertakeRequest& request) noexcept;
+
 // Samples of a lane path: from `station` on lanes[0] forward for `length` metres, every
 // `spacing` metres, shifted `lateral` metres left of the centre lines. Stops early where the
 // lane path ends. `out` is cleared first (its capacity is reused).

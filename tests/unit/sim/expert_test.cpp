@@ -1,0 +1,157 @@
+#include "s2d/sim_harness/expert.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+
+#include "s2d/sim_harness/metrics.hpp"
+#include "s2d/sim_harness/world.hpp"
+
+namespace s2d::sim {
+namespace {
+
+std::shared_ptr<const Town> default_town() {
+  static const std::shared_ptr<const Town> town = [] {
+    auto t = generate_town(TownSpec{}, 1);
+    if (!t) {
+      ADD_FAILURE() << t.error().message;
+      return std::make_shared<const Town>();
+    }
+    return std::make_shared<const Town>(std::move(*t));
+  }();
+  return town;
+}
+
+World make_world(std::uint64_t seed = 1) {
+  WorldConfig c;
+  c.sensing.enabled = false;
+  auto w = World::create(default_town(), c, seed);
+  if (!w) ADD_FAILURE() << w.error().message;
+  return std::move(*w);
+}
+
+struct Drive {
+  RouteResult result;
+  double max_lateral = 0.0;   // from the route
+  int off_lane_steps = 0;
+  int contacts = 0;
+  std::vector<ExpertOutput> outputs;
+};
+
+// Runs the expert on the ego until the route ends (or max_s).
+Drive drive(World& w, int ego, double max_s = 200.0, bool keep_outputs = false) {
+  Drive d;
+  Expert expert(w, ego, ExpertConfig{}, Rng(7));
+  RouteMonitor monitor(w.agent(ego).track.route.polyline, RouteRules::v2xverse());
+  monitor.tick(w.ego_sample(ego));
+  while (!monitor.ended() && w.time_s() < max_s) {
+    if (w.steps() % 2 == 0) {
+      ExpertOutput out = expert.drive(w);
+      w.set_control(ego, out.control);
+      if (keep_outputs) d.outputs.push_back(std::move(out));
+    }
+    w.step();
+    monitor.tick(w.ego_sample(ego));
+    for (const Contact& c : w.contacts())
+      if (c.agent == ego) {
+        monitor.report_collision(c.kind, c.other_id);
+        ++d.contacts;
+      }
+    d.max_lateral = std::max(d.max_lateral, std::abs(w.agent(ego).track.lateral));
+    if (std::getenv("S2D_TRACE") && w.steps() % 10 == 0)
+      std::printf("t %.1f s %.1f v %.2f lat %.2f steer %.2f lane %d\n", w.time_s(), w.agent(ego).track.progress,
+                  w.agent(ego).state.speed_m_s, w.agent(ego).track.lateral, w.agent(ego).state.steer_rad,
+                  w.agent(ego).track.route.lanes[w.agent(ego).track.lane_index]);
+    d.off_lane_steps += w.agent(ego).outside_lanes ? 1 : 0;
+  }
+  if (!monitor.ended()) monitor.finish();
+  d.result = monitor.result();
+  return d;
+}
+
+// A route over the town through several turns: from a lane to a lane far across.
+Route long_route(const RoadNetwork& net, double min_length) {
+  const Bounds2 b = net.bounds();
+  for (const Lane& from : net.lanes()) {
+    if (from.is_connector() || from.length() < 40.0) continue;
+    const Vec2 p = from.points.front();
+    if (p.x > b.min.x + 0.3 * (b.max.x - b.min.x)) continue;
+    for (const Lane& to : net.lanes()) {
+      if (to.is_connector() || to.length() < 40.0) continue;
+      if (to.points.front().x < b.max.x - 0.3 * (b.max.x - b.min.x)) continue;
+      auto r = net.route(LanePoint{from.id, 5.0}, LanePoint{to.id, to.length() - 10.0});
+      if (r && r->length > min_length) return *r;
+    }
+  }
+  ADD_FAILURE() << "no route found";
+  return {};
+}
+
+TEST(Expert, CompletesARouteWithTurnsOnAnEmptyTown) {
+  World w = make_world();
+  const Route route = long_route(w.network(), 300.0);
+  const int ego = w.add_ego(route, 0.0);
+  if (std::getenv("S2D_TRACE"))
+    for (double s = 0; s < 150; s += 5) std::printf("route s %.0f heading %.3f  (%.1f, %.1f)\n", s, w.agent(ego).track.heading_at(s), w.agent(ego).track.point_at(s).x, w.agent(ego).track.point_at(s).y);
+  const Drive d = drive(w, ego);
+  std::printf("[ expert   ] %.0f m route: RC %.1f, DS %.1f, %.1f s, mean %.1f m/s, max lateral %.2f m, off-lane steps %d\n",
+              route.length, d.result.route_completion, d.result.driving_score, d.result.duration_s, d.result.mean_speed_m_s,
+              d.max_lateral, d.off_lane_steps);
+  EXPECT_EQ(d.result.end, RouteEnd::kCompleted);
+  EXPECT_EQ(d.contacts, 0);
+  EXPECT_EQ(d.off_lane_steps, 0);
+  EXPECT_LT(d.max_lateral, 0.8);
+  EXPECT_GT(d.result.mean_speed_m_s, 5.0);
+}
+
+TEST(Expert, WaypointsAreTheFuturePlanInTheEgoFrame) {
+  World w = make_world();
+  const Route route = long_route(w.network(), 300.0);
+  const int ego = w.add_ego(route, 6.0);
+  Expert expert(w, ego, ExpertConfig{}, Rng(7));
+  // Cruise for a while on the straight start, then check the geometry of the waypoints.
+  ExpertOutput out;
+  for (int k = 0; k < 30; ++k) {
+    out = expert.drive(w);
+    w.set_control(ego, out.control);
+    w.step();
+    w.step();
+  }
+  out = expert.drive(w);
+  const Pose2 ego_frame = centre_pose(w.agent(ego).params, w.agent(ego).state);
+  const auto& line = w.agent(ego).track.route.polyline;
+  double along = 0.0;
+  for (std::size_t j = 0; j < kWaypointCount; ++j) {
+    EXPECT_GT(out.waypoints[j].x, j == 0 ? 0.0 : out.waypoints[j - 1].x) << j;  // ahead, in order
+    // On the route (no overtaking here), and the ego-frame copy is the world point seen from
+    // the footprint centre, x forward, y left.
+    EXPECT_LT(distance_to_polyline(out.waypoints_world[j], line), 0.05) << j;
+    const Vec2 local = ego_frame.to_local(out.waypoints_world[j]);
+    EXPECT_NEAR(local.x, out.waypoints[j].x, 1e-9);
+    EXPECT_NEAR(local.y, out.waypoints[j].y, 1e-9);
+    along += norm(out.waypoints_world[j] - (j == 0 ? ego_frame.position() : out.waypoints_world[j - 1]));
+  }
+  EXPECT_GT(along, 20.0);
+  // With nothing else on the road the plan comes true: where the ego actually is every 0.5 s
+  // is where the waypoints said (the tracking error and the replanning every 0.1 s apart).
+  w.set_control(ego, out.control);
+  for (std::size_t j = 0; j < kWaypointCount; ++j) {
+    for (int k = 0; k < 5; ++k) {
+      w.step();
+      w.step();
+      w.set_control(ego, expert.drive(w).control);
+    }
+    const Vec2 at = w.agent(ego).body().pose.position();
+    EXPECT_LT(norm(at - out.waypoints_world[j]), 0.6 + 0.15 * static_cast<double>(j)) << "waypoint " << j;
+  }
+  // TCP's speed convention: |wp0 - wp1| * 2 is the plan's speed around 0.75 s.
+  EXPECT_NEAR(out.desired_speed_from_waypoints(), out.planned_speed, 1.0);
+  EXPECT_GT(out.target_point.x, 4.0);
+}
+
+}  // namespace
+}  // namespace s2d::sim
