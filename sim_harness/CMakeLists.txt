@@ -4,6 +4,7 @@ s2d_add_library(s2d_sim_harness
   SOURCES
     src/actors.cpp
     src/expert.cpp
+    src/frame_render.cpp
     src/geometry.cpp
     src/lidar.cpp
     src/localisation.cpp
@@ -12,6 +13,8 @@ s2d_add_library(s2d_sim_harness
     src/random.cpp
     src/render.cpp
     src/right_of_way.cpp
+    src/scenario.cpp
+    src/suite.cpp
     src/road_network.cpp
     src/town.cpp
     src/traffic_models.cpp

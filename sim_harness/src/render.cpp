@@ -208,8 +208,7 @@ Rgb obstacle_colour(ObstacleKind kind, const Palette& p) noexcept {
 
 }  // namespace
 
-void draw_town(Canvas& canvas, const Town& town, const Palette& palette) {
-  const RoadNetwork& net = town.network;
+void draw_roads(Canvas& canvas, const RoadNetwork& net, const Palette& palette) {
   canvas.fill(palette.background);
   canvas.draw_drivable(net.raster(), palette.road);
   for (const Sidewalk& s : net.sidewalks()) canvas.draw_polyline(s.points, palette.sidewalk, s.width);
@@ -218,7 +217,15 @@ void draw_town(Canvas& canvas, const Town& town, const Palette& palette) {
     if (lane.is_connector()) draw_lane(canvas, net, lane, palette.connector_line);
   for (const Lane& lane : net.lanes())
     if (!lane.is_connector()) draw_lane(canvas, net, lane, palette.lane_line);
-  for (const StaticObstacle& o : town.obstacles) canvas.draw_box(o.box, obstacle_colour(o.kind, palette), false);
+}
+
+void draw_obstacle(Canvas& canvas, const StaticObstacle& o, const Palette& palette) {
+  canvas.draw_box(o.box, obstacle_colour(o.kind, palette), false);
+}
+
+void draw_town(Canvas& canvas, const Town& town, const Palette& palette) {
+  draw_roads(canvas, town.network, palette);
+  for (const StaticObstacle& o : town.obstacles) draw_obstacle(canvas, o, palette);
   for (const RsuSite& rsu : town.rsus) {
     canvas.draw_circle(rsu.pose.position(), 1.2, palette.rsu, true);
     const Vec2 look[2] = {rsu.pose.position(), rsu.pose.to_parent({4.0, 0.0})};

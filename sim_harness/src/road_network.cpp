@@ -407,6 +407,23 @@ Expected<Route, InitError> RoadNetwork::route(LanePoint start, LanePoint goal) c
   return build_route(std::move(chain), start, goal);
 }
 
+Expected<Route, InitError> RoadNetwork::route_along(std::vector<int> chain, double start_station,
+                                                   double goal_station) const {
+  if (chain.empty()) return platform::unexpected(error("route along no lanes"));
+  for (std::size_t k = 0; k < chain.size(); ++k) {
+    if (!in_range(chain[k], lanes_.size())) return platform::unexpected(error("route along an unknown lane"));
+    if (k == 0) continue;
+    const auto& next = lane(chain[k - 1]).successors;
+    if (std::find(next.begin(), next.end(), chain[k]) == next.end())
+      return platform::unexpected(error("route along lanes " + std::to_string(chain[k - 1]) + " -> " + std::to_string(chain[k]) +
+                                        ", which are not successors"));
+  }
+  const LanePoint start{chain.front(), std::clamp(start_station, 0.0, lane(chain.front()).length())};
+  const LanePoint goal{chain.back(), std::clamp(goal_station, 0.0, lane(chain.back()).length())};
+  if (chain.size() == 1 && goal.station <= start.station) return platform::unexpected(error("route along one lane backwards"));
+  return build_route(std::move(chain), start, goal);
+}
+
 Route RoadNetwork::build_route(std::vector<int> chain, LanePoint start, LanePoint goal) const {
   Route r;
   r.lanes = std::move(chain);

@@ -423,6 +423,14 @@ void World::add_obstacle(ObstacleKind kind, const Box3& box) {
   obstacles_.push_back(StaticObstacle{static_cast<int>(obstacles_.size()), kind, box});
 }
 
+void World::park(ObstacleKind kind, const Box3& box, const Box3& clear) {
+  std::erase_if(obstacles_, [&](const StaticObstacle& o) {
+    return (o.kind == ObstacleKind::kParkedCar || o.kind == ObstacleKind::kParkedTruck) && footprints_overlap(o.box, clear);
+  });
+  for (std::size_t k = 0; k < obstacles_.size(); ++k) obstacles_[k].id = static_cast<int>(k);
+  add_obstacle(kind, box);
+}
+
 void World::add_traffic_source(const TrafficSource& source) {
   sources_.push_back(source);
   source_next_.push_back(source.start_s);

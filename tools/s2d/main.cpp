@@ -11,6 +11,7 @@
 #include "bench/kernel_bench.hpp"
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
+#include "s2d/sil_commands.hpp"
 
 namespace {
 
@@ -133,7 +134,10 @@ constexpr Command kCommands[] = {
     {"config", "check", "validate a runtime configuration file", config_check},
     {"bench", "cycle", "lockstep timing of the whole cycle over recorded scans", bench_cycle},
     {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
-    {"bench", "sil", "speed of the SIL harness (LiDAR sweep)", bench_sil},
+    {"bench", "sil", "speed of the SIL harness (LiDAR sweep, world step)", bench_sil},
+    {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
+    {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
+    {"sil", "suite", "run the SIL route suite with the expert (driving score, occluded share)", tools::sil_suite},
 };
 
 void print_help() {

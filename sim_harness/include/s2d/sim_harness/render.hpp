@@ -96,6 +96,11 @@ class Canvas {
 // The town's layers: ground, drivable area, sidewalks, crossings, lane centre lines with
 // direction ticks, buildings, walls, parked vehicles, RSUs.
 void draw_town(Canvas& canvas, const Town& town, const Palette& palette = {});
+// The same without the static obstacles and RSUs (a simulation frame draws its world's own,
+// which a scenario may have changed), and one obstacle in its kind's colour.
+void draw_roads(Canvas& canvas, const RoadNetwork& network, const Palette& palette = {});
+struct StaticObstacle;
+void draw_obstacle(Canvas& canvas, const StaticObstacle& obstacle, const Palette& palette = {});
 // The whole town with a 5 m margin, drawn and written as PNG.
 [[nodiscard]] Expected<void, InitError> render_town_png(const Town& town, const std::string& path, double metres_per_pixel = 0.25,
                                                         const Palette& palette = {});

@@ -218,6 +218,10 @@ class RoadNetwork {
   // Poses are snapped to their nearest aligned lane within 10 m.
   [[nodiscard]] Expected<Route, InitError> route(const Pose2& start, const Pose2& goal) const;
   [[nodiscard]] Expected<Route, InitError> route(LanePoint start, LanePoint goal) const;
+  // A route along a chain of lanes chosen by the caller (each a successor of the one before),
+  // from a station on the first to a station on the last: for scenarios that pick their way.
+  [[nodiscard]] Expected<Route, InitError> route_along(std::vector<int> lanes, double start_station,
+                                                       double goal_station) const;
 
   friend bool operator==(const RoadNetwork&, const RoadNetwork&) = default;
 

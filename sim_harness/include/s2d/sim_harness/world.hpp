@@ -214,6 +214,9 @@ class World {
   std::uint32_t add_walker(const WalkerSpawn& spawn);
   std::uint32_t add_scripted_walker(const ScriptedWalkerSpawn& spawn);
   void add_obstacle(ObstacleKind kind, const Box3& box);  // a scenario's own occluder
+  // Parks a scenario's vehicle: removes the static obstacles whose footprints overlap `clear`
+  // (the town's parked cars there) and adds the box. Obstacle ids are renumbered.
+  void park(ObstacleKind kind, const Box3& box, const Box3& clear);
   void add_traffic_source(const TrafficSource& source);
 
   void set_control(int agent, const VehicleControl& control) noexcept;

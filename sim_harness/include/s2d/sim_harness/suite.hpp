@@ -1,0 +1,107 @@
+#pragma once
+// Running routes: a scenario's world stepped at 0.05 s, the ego and every supporter vehicle
+// driven by their own Expert every 0.1 s, the ego scored by a RouteMonitor, and occlusion
+// measured from the LiDAR sweeps:
+//
+//   occluded_share = of the (frame, object) samples near the ego's route ahead (object centre
+//   projecting onto the route within `ahead_m` ahead of the ego's progress and within
+//   `lateral_m` of it), the share that the ego sees with fewer than `ego_max_points` LiDAR
+//   points while some other agent (supporter vehicle or RSU) sees with `supporter_min_points`
+//   or more: what collaboration can add. Objects are every road user but the ego itself.
+//
+// Results and JSON are deterministic: the same seed gives byte-identical JSON (wall-clock
+// figures are returned apart and never written into the JSON).
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "s2d/sim_harness/expert.hpp"
+#include "s2d/sim_harness/metrics.hpp"
+#include "s2d/sim_harness/scenario.hpp"
+#include "s2d/sim_harness/world.hpp"
+
+namespace s2d::sim {
+
+enum class RulesPreset : std::uint8_t { kV2xverse, kLeaderboard };
+[[nodiscard]] std::string_view to_string(RulesPreset preset) noexcept;
+[[nodiscard]] RouteRules rules_of(RulesPreset preset) noexcept;
+
+struct OcclusionRule {
+  double ahead_m = 30.0;
+  double lateral_m = 8.0;
+  std::uint32_t ego_max_points = 5;        // the ego sees it with fewer than this
+  std::uint32_t supporter_min_points = 20; // some supporter sees it with at least this
+};
+
+struct OcclusionStats {
+  std::uint64_t frames = 0;            // sensed frames with the ego's sweep
+  std::uint64_t samples = 0;           // (frame, object) pairs near the route ahead
+  std::uint64_t ego_blind = 0;         // of them, the ego sees with fewer than ego_max_points
+  std::uint64_t covered = 0;           // of those, some supporter sees with supporter_min_points or more
+  std::array<std::uint64_t, kActorClassCount> samples_by_class{};
+  std::array<std::uint64_t, kActorClassCount> covered_by_class{};
+
+  [[nodiscard]] double occluded_share() const noexcept {
+    return samples ? static_cast<double>(covered) / static_cast<double>(samples) : 0.0;
+  }
+  OcclusionStats& operator+=(const OcclusionStats& o) noexcept;
+};
+
+struct RunOptions {
+  RulesPreset rules = RulesPreset::kV2xverse;
+  WorldConfig world;            // sensing.every_n_frames limits the sweeps to what statistics need
+  ExpertConfig expert;
+  TrafficDensity density;
+  OcclusionRule occlusion;
+  double max_sim_s = 0.0;       // stop after this much simulated time (0: the route's own timeout rules)
+};
+
+struct RouteOutcome {
+  RouteSpec spec;
+  std::string description;
+  RouteResult result;
+  OcclusionStats occlusion;
+  double sim_s = 0.0;
+  std::uint64_t steps = 0;
+  std::uint64_t sweeps = 0;
+  std::array<std::uint64_t, 7> expert_reasons{};  // decisions by ExpertReason
+  double wall_s = 0.0;          // not deterministic: never written to JSON
+};
+
+// What a frame observer sees (for pictures and, later, datasets): called after every step
+// that sensed a frame, and on every 0.1 s frame when sensing is off (frame == nullptr then).
+struct FrameView {
+  const Scenario& scenario;
+  const ExpertOutput& ego_plan;
+  const SensedFrame* frame;
+};
+using FrameObserver = std::function<void(const FrameView&)>;
+
+[[nodiscard]] platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town> town,
+                                                                    const RouteSpec& spec, const RunOptions& options,
+                                                                    const FrameObserver& observer = {});
+
+// Counts one sensed frame into the statistics (exposed for tests with hand-made scenes).
+void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& ego_track, const OcclusionRule& rule,
+                     OcclusionStats& stats);
+
+struct SuiteOutcome {
+  std::uint64_t seed = 0;
+  std::vector<RouteOutcome> routes;
+  SuiteResult suite;
+  OcclusionStats occlusion;
+};
+
+[[nodiscard]] SuiteOutcome summarise(std::uint64_t seed, std::vector<RouteOutcome> routes);
+
+// JSON with the keys of metrics.hpp (driving_score, route_completion, infraction_penalty,
+// infraction counts, the traffic-control note) and the scenario, rules and occlusion.
+[[nodiscard]] std::string run_json(const RouteOutcome& outcome, const RunOptions& options);
+[[nodiscard]] std::string suite_outcome_json(const SuiteOutcome& suite, const RunOptions& options);
+
+}  // namespace s2d::sim

@@ -1,0 +1,223 @@
+#include "s2d/sim_harness/suite.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+
+#include <nlohmann/json.hpp>
+
+namespace s2d::sim {
+
+namespace {
+
+using json = nlohmann::ordered_json;
+
+
+// The object's position relative to the route ahead of the ego: near when it projects onto
+// (progress, progress + ahead] within `lateral` metres.
+bool near_route_ahead(const RouteTrack& t, Vec2 p, const OcclusionRule& rule) {
+  const auto& line = t.route.polyline;
+  const double from = t.progress, to = t.progress + rule.ahead_m;
+  double best = std::numeric_limits<double>::infinity();
+  double best_s = from;
+  for (std::size_t i = t.segment; i + 1 < line.size() && t.cumulative[i] <= to; ++i) {
+    const double len = t.cumulative[i + 1] - t.cumulative[i];
+    if (len <= 0.0) continue;
+    const Vec2 a = line[i], ab = line[i + 1] - line[i];
+    const double lo = std::clamp((from - t.cumulative[i]) / len, 0.0, 1.0);
+    const double hi = std::clamp((to - t.cumulative[i]) / len, 0.0, 1.0);
+    const double u = std::clamp(dot(p - a, ab) / (len * len), lo, hi);
+    const double d = norm(p - (a + u * ab));
+    if (d < best) {
+      best = d;
+      best_s = t.cumulative[i] + u * len;
+    }
+  }
+  // At the ends of the window the clamped projection is not "beside the route".
+  return best <= rule.lateral_m && best_s > from + 1e-6 && best_s < to - 1e-6;
+}
+
+json occlusion_json(const OcclusionStats& o) {
+  json by_class = json::object();
+  for (std::size_t c = 0; c < kActorClassCount; ++c) {
+    const auto cls = static_cast<ActorClass>(c);
+    by_class[std::string(to_string(cls))] = {{"samples", o.samples_by_class[c]}, {"covered", o.covered_by_class[c]}};
+  }
+  return {{"frames", o.frames},
+          {"samples", o.samples},
+          {"ego_blind", o.ego_blind},
+          {"covered", o.covered},
+          {"occluded_share", o.occluded_share()},
+          {"by_class", by_class}};
+}
+
+json rule_json(const OcclusionRule& r) {
+  return {{"ahead_m", r.ahead_m},
+          {"lateral_m", r.lateral_m},
+          {"ego_fewer_than_points", r.ego_max_points},
+          {"supporter_at_least_points", r.supporter_min_points}};
+}
+
+json reasons_json(const RouteOutcome& o) {
+  json j = json::object();
+  for (std::size_t k = 0; k < o.expert_reasons.size(); ++k)
+    j[std::string(to_string(static_cast<ExpertReason>(k)))] = o.expert_reasons[k];
+  return j;
+}
+
+void describe_route(json& j, const RouteOutcome& o) {
+  j["name"] = o.spec.name;
+  j["scenario"] = std::string(to_string(o.spec.kind));
+  j["seed"] = o.spec.seed;
+  j["site"] = o.spec.site;
+  j["description"] = o.description;
+  j["occluded_share"] = o.occlusion.occluded_share();
+  j["occlusion"] = occlusion_json(o.occlusion);
+  j["sim_s"] = o.sim_s;
+  j["expert_decisions"] = reasons_json(o);
+}
+
+}  // namespace
+
+std::string_view to_string(RulesPreset preset) noexcept {
+  return preset == RulesPreset::kLeaderboard ? "leaderboard" : "v2xverse";
+}
+
+RouteRules rules_of(RulesPreset preset) noexcept {
+  return preset == RulesPreset::kLeaderboard ? RouteRules::leaderboard() : RouteRules::v2xverse();
+}
+
+OcclusionStats& OcclusionStats::operator+=(const OcclusionStats& o) noexcept {
+  frames += o.frames;
+  samples += o.samples;
+  ego_blind += o.ego_blind;
+  covered += o.covered;
+  for (std::size_t c = 0; c < kActorClassCount; ++c) {
+    samples_by_class[c] += o.samples_by_class[c];
+    covered_by_class[c] += o.covered_by_class[c];
+  }
+  return *this;
+}
+
+void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track, const OcclusionRule& rule,
+                     OcclusionStats& stats) {
+  const AgentSweep* mine = frame.sweep_of(ego);
+  if (!mine) return;
+  ++stats.frames;
+  for (std::size_t j = 0; j < frame.objects.size(); ++j) {
+    const ObjectState& o = frame.objects[j];
+    if (o.agent && o.agent_index == ego) continue;
+    if (!near_route_ahead(track, o.box.pose.position(), rule)) continue;
+    const auto cls = static_cast<std::size_t>(o.cls);
+    ++stats.samples;
+    ++stats.samples_by_class[cls];
+    if (mine->object_hits[j] >= rule.ego_max_points) continue;
+    ++stats.ego_blind;
+    std::uint32_t best = 0;
+    for (const AgentSweep& s : frame.sweeps)
+      if (s.agent != ego) best = std::max(best, s.object_hits[j]);
+    if (best >= rule.supporter_min_points) {
+      ++stats.covered;
+      ++stats.covered_by_class[cls];
+    }
+  }
+}
+
+platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town> town, const RouteSpec& spec,
+                                                      const RunOptions& options, const FrameObserver& observer) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto built = build_scenario(town, spec, options.world, options.density);
+  if (!built) return platform::unexpected(built.error());
+  Scenario& sc = *built;
+  World& w = sc.world;
+  RouteOutcome out;
+  out.spec = spec;
+  out.description = sc.description;
+
+  RouteMonitor monitor(sc.route.polyline, rules_of(options.rules));
+  const Rng expert_rng = Rng(spec.seed).stream("experts");
+  Expert ego(w, sc.ego, options.expert, expert_rng.stream(0));
+  std::vector<Expert> supporters;
+  ExpertConfig supporter_config = options.expert;
+  supporter_config.noise.enabled = false;  // the noise widens the ego's states only
+  for (int a : sc.supporters)
+    supporters.emplace_back(w, a, supporter_config, expert_rng.stream(static_cast<std::uint64_t>(a)));
+
+  monitor.tick(w.ego_sample(sc.ego));
+  const int per_frame = w.config().steps_per_frame;
+  ExpertOutput plan;
+  while (!monitor.ended()) {
+    if (options.max_sim_s > 0.0 && w.time_s() >= options.max_sim_s) break;
+    const bool cycle = w.steps() % static_cast<std::uint64_t>(per_frame) == 0;
+    if (cycle) {
+      plan = ego.drive(w);
+      w.set_control(sc.ego, plan.control);
+      ++out.expert_reasons[static_cast<std::size_t>(plan.reason)];
+      if (std::getenv("S2D_DEBUG") && w.steps() % 10 == 0) {
+        const RightOfWay& rw = w.right_of_way(sc.ego);
+        std::fprintf(stderr, "t %.1f v %.1f prog %.1f reason %s obst %u rw yield %d stop %.1f blocker %u committed %d\n", w.time_s(),
+                     w.agent(sc.ego).state.speed_m_s, w.agent(sc.ego).track.progress, std::string(to_string(plan.reason)).c_str(),
+                     plan.obstruction, rw.yield, rw.stop_distance, rw.blocker, rw.committed);
+      }
+      for (Expert& e : supporters)
+        if (w.agent(e.agent()).active) w.set_control(e.agent(), e.drive(w).control);
+    }
+    w.step();
+    monitor.tick(w.ego_sample(sc.ego));
+    for (const Contact& c : w.contacts())
+      if (c.agent == sc.ego) monitor.report_collision(c.kind, c.other_id);
+    if (w.sensed_last_step()) {
+      count_occlusion(w.last_frame(), sc.ego, w.agent(sc.ego).track, options.occlusion, out.occlusion);
+      if (observer) observer({sc, plan, &w.last_frame()});
+    } else if (observer && w.steps() % static_cast<std::uint64_t>(per_frame) == 0 && !w.config().sensing.enabled) {
+      observer({sc, plan, nullptr});
+    }
+  }
+  if (!monitor.ended()) monitor.finish();
+  out.result = monitor.result();
+  out.sim_s = w.time_s();
+  out.steps = w.steps();
+  out.sweeps = w.counters().sweeps;
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  return out;
+}
+
+SuiteOutcome summarise(std::uint64_t seed, std::vector<RouteOutcome> routes) {
+  SuiteOutcome s;
+  s.seed = seed;
+  s.routes = std::move(routes);
+  std::vector<RouteResult> results;
+  for (const RouteOutcome& r : s.routes) {
+    results.push_back(r.result);
+    s.occlusion += r.occlusion;
+  }
+  s.suite = aggregate(results);
+  return s;
+}
+
+std::string run_json(const RouteOutcome& o, const RunOptions& options) {
+  json j = json::parse(route_json(o.result));
+  describe_route(j, o);
+  j["rules"] = std::string(to_string(options.rules));
+  j["occlusion_rule"] = rule_json(options.occlusion);
+  return j.dump(2);
+}
+
+std::string suite_outcome_json(const SuiteOutcome& s, const RunOptions& options) {
+  std::vector<RouteResult> results;
+  for (const RouteOutcome& r : s.routes) results.push_back(r.result);
+  json j = json::parse(suite_json(s.suite, results));
+  for (std::size_t i = 0; i < s.routes.size(); ++i) describe_route(j["routes"][i], s.routes[i]);
+  j["rules"] = std::string(to_string(options.rules));
+  j["seed"] = s.seed;
+  j["occluded_share"] = s.occlusion.occluded_share();
+  j["occlusion"] = occlusion_json(s.occlusion);
+  j["occlusion_rule"] = rule_json(options.occlusion);
+  j["sensing_every_n_frames"] = options.world.sensing.every_n_frames;
+  return j.dump(2);
+}
+
+}  // namespace s2d::sim

@@ -1,0 +1,294 @@
+#include "s2d/sil_commands.hpp"
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cli/arg_parser.hpp"
+#include "s2d/sim_harness/frame_render.hpp"
+#include "s2d/sim_harness/scenario.hpp"
+#include "s2d/sim_harness/suite.hpp"
+
+namespace s2d::tools {
+
+namespace {
+
+using sim::RouteOutcome;
+using sim::RunOptions;
+
+// Options every running subcommand shares.
+struct Common {
+  std::uint64_t seed = 1;
+  std::uint64_t town_seed = sim::kSilTownSeed;
+  std::string driver = "expert";
+  std::string rules = "v2xverse";
+  std::string json_path;
+  std::uint64_t sense_every = 1;
+  bool no_lidar = false;
+  bool noise = false;
+
+  void add_to(ArgParser& p, std::uint64_t default_sense_every) {
+    sense_every = default_sense_every;
+    p.integer("seed", "N", "seed of everything but the map (default 1)", &seed, 0, UINT64_MAX);
+    p.integer("town-seed", "N", "seed of the map (default 1, the fixed Town05-like town)", &town_seed, 0, UINT64_MAX);
+    p.choice("driver", {"expert"}, "who drives the ego (default expert)", &driver);
+    p.choice("rules", {"v2xverse", "leaderboard"},
+             "route rules: V2Xverse's evaluator (blocked 30 s, default) or CARLA leaderboard 1.0", &rules);
+    p.integer("sense-every", "N", "LiDAR sweeps every N-th 0.1 s frame (occlusion statistics)", &sense_every, 1, 1000);
+    p.flag("no-lidar", "no LiDAR at all (no occlusion statistics; the world's own speed)", &no_lidar);
+    p.flag("noise", "perturb the expert's controls (Ornstein-Uhlenbeck, as for imitation-learning data)", &noise);
+  }
+
+  [[nodiscard]] RunOptions run_options() const {
+    RunOptions o;
+    o.rules = rules == "leaderboard" ? sim::RulesPreset::kLeaderboard : sim::RulesPreset::kV2xverse;
+    o.world.sensing.enabled = !no_lidar;
+    o.world.sensing.every_n_frames = static_cast<int>(sense_every);
+    o.expert.noise.enabled = noise;
+    return o;
+  }
+};
+
+int usage_error(const char* program, const std::string& message) {
+  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
+  return kExitUsage;
+}
+
+// Opens the JSON destination up front, so a bad path fails before minutes of simulation.
+struct JsonSink {
+  std::string path;
+  std::ofstream file;
+  [[nodiscard]] bool open(std::string p, std::string& problem) {
+    path = std::move(p);
+    if (path.empty() || path == "-") return true;
+    file.open(path);
+    if (!file) {
+      problem = "cannot write '" + path + "': " + std::strerror(errno);
+      return false;
+    }
+    return true;
+  }
+  [[nodiscard]] bool write(const std::string& text) {
+    if (path.empty()) return true;
+    if (path == "-") {
+      std::fwrite(text.data(), 1, text.size(), stdout);
+      std::fputc('\n', stdout);
+      return true;
+    }
+    file << text << "\n";
+    file.flush();
+    return static_cast<bool>(file);
+  }
+};
+
+bool ensure_directory(const std::string& dir, std::string& problem) {
+  struct stat st {};
+  if (::stat(dir.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) return true;
+    problem = "'" + dir + "' exists and is not a directory";
+    return false;
+  }
+  if (::mkdir(dir.c_str(), 0755) != 0) {
+    problem = "cannot create directory '" + dir + "': " + std::strerror(errno);
+    return false;
+  }
+  return true;
+}
+
+std::shared_ptr<const sim::Town> make_town(std::uint64_t seed) {
+  auto town = sim::generate_town(sim::sil_town_spec(), seed);
+  if (!town) {
+    std::fprintf(stderr, "s2d sil: %s\n", town.error().message.c_str());
+    return nullptr;
+  }
+  return std::make_shared<const sim::Town>(std::move(*town));
+}
+
+void print_speed(std::FILE* out, double sim_s, double wall_s, std::uint64_t sweeps) {
+  std::fprintf(out, "simulated %.1f s in %.2f s wall: %.0fx real time (%llu LiDAR sweeps)\n", sim_s, wall_s,
+               wall_s > 0.0 ? sim_s / wall_s : 0.0, static_cast<unsigned long long>(sweeps));
+}
+
+void print_route_row(std::FILE* out, const RouteOutcome& r) {
+  const auto& res = r.result;
+  std::fprintf(out, "%-9s %-22s %6.1f %6.3f %6.1f  %-16s %3u %3u %3u %6.1f %5.2f\n", r.spec.name.c_str(),
+               std::string(sim::to_string(r.spec.kind)).c_str(), res.route_completion, res.infraction_penalty,
+               res.driving_score, std::string(sim::to_string(res.end)).c_str(), res.infractions.collisions_pedestrian,
+               res.infractions.collisions_vehicle, res.infractions.collisions_layout, res.route_length_m,
+               r.occlusion.occluded_share());
+}
+
+void print_table_head(std::FILE* out) {
+  std::fprintf(out, "%-9s %-22s %6s %6s %6s  %-16s %3s %3s %3s %6s %5s\n", "route", "scenario", "RC", "IP", "DS", "end",
+               "ped", "veh", "lay", "length", "occl");
+}
+
+void progress(int done, int total, const std::string& what) {
+  constexpr int kWidth = 30;
+  const int filled = total > 0 ? done * kWidth / total : kWidth;
+  std::string bar(static_cast<std::size_t>(filled), '#');
+  bar.resize(kWidth, '-');
+  const bool tty = ::isatty(STDERR_FILENO) != 0;
+  std::fprintf(stderr, "%s[%s] %2d/%d %s%s", tty ? "\r" : "", bar.c_str(), done, total, what.c_str(), tty ? "\033[K" : "\n");
+  if (tty && done == total) std::fputc('\n', stderr);
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+int sil_list(int argc, const char* const* argv) {
+  std::uint64_t seed = 1, routes = sim::kDefaultSuiteRoutes, town_seed = sim::kSilTownSeed;
+  ArgParser parser("s2d sil list", "Lists the scenarios and the routes of the suite for a seed, one line each.");
+  parser.integer("seed", "N", "seed of the suite (default 1)", &seed, 0, UINT64_MAX);
+  parser.integer("routes", "N", "routes in the suite (default 31)", &routes, 1, 1000);
+  parser.integer("town-seed", "N", "seed of the map (default 1)", &town_seed, 0, UINT64_MAX);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  const auto town = make_town(town_seed);
+  if (!town) return 1;
+  std::printf("scenarios:\n");
+  for (const sim::ScenarioInfo& s : sim::scenario_catalogue())
+    std::printf("  %-22s %s (%d sites)\n", std::string(s.name).c_str(), std::string(s.description).c_str(),
+                sim::site_count(*town, s.kind));
+  std::printf("\nroutes (suite seed %llu):\n", static_cast<unsigned long long>(seed));
+  sim::WorldConfig quiet;
+  quiet.sensing.enabled = false;
+  for (const sim::RouteSpec& spec : sim::route_suite(*town, seed, static_cast<int>(routes))) {
+    auto sc = sim::build_scenario(town, spec, quiet);
+    if (!sc) {
+      std::printf("  %-9s %-22s (cannot be built: %s)\n", spec.name.c_str(), std::string(sim::to_string(spec.kind)).c_str(),
+                  sc.error().message.c_str());
+      continue;
+    }
+    std::printf("  %-9s %5.0f m  %s\n", spec.name.c_str(), sc->route.length, sc->description.c_str());
+  }
+  return 0;
+}
+
+int sil_run(int argc, const char* const* argv) {
+  Common common;
+  std::string scenario, render_dir;
+  std::uint64_t render_every = 5;
+  ArgParser parser("s2d sil run",
+                   "Runs one scenario with the expert and prints its driving metrics and occlusion statistics.");
+  parser.text("scenario", "NAME", "the scenario (see s2d sil list), required", &scenario);
+  common.add_to(parser, 1);
+  parser.text("json", "PATH", "write the result as JSON ('-' for stdout)", &common.json_path);
+  parser.text("render", "DIR", "write BEV pictures of the frames as PNG into DIR", &render_dir);
+  parser.integer("render-every", "N", "a picture every N-th 0.1 s frame (default 5)", &render_every, 1, 100000);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  if (scenario.empty()) return usage_error("s2d sil run", "--scenario NAME is required (see s2d sil list)");
+  const auto kind = sim::scenario_by_name(scenario);
+  if (!kind) return usage_error("s2d sil run", "unknown scenario '" + scenario + "' (see s2d sil list)");
+  JsonSink sink;
+  std::string problem;
+  if (!sink.open(common.json_path, problem)) return usage_error("s2d sil run", problem);
+  if (!render_dir.empty() && !ensure_directory(render_dir, problem)) return usage_error("s2d sil run", problem);
+
+  const auto town = make_town(common.town_seed);
+  if (!town) return 1;
+  RunOptions options = common.run_options();
+  const sim::RouteSpec spec = sim::scenario_route(*town, *kind, common.seed);
+  int pictures = 0;
+  std::string render_problem;
+  sim::FrameObserver observer;
+  if (!render_dir.empty()) {
+    observer = [&](const sim::FrameView& view) {
+      const std::uint64_t frame = view.scenario.world.frame();
+      if (frame % render_every != 0 || !render_problem.empty()) return;
+      char name[64];
+      std::snprintf(name, sizeof name, "/frame_%05llu.png", static_cast<unsigned long long>(frame));
+      auto ok = sim::render_frame_png(view, render_dir + name);
+      if (!ok) render_problem = ok.error().message;
+      ++pictures;
+    };
+  }
+  auto outcome = sim::run_route(town, spec, options, observer);
+  if (!outcome) {
+    std::fprintf(stderr, "s2d sil run: %s\n", outcome.error().message.c_str());
+    return 1;
+  }
+  std::FILE* table = common.json_path == "-" ? stderr : stdout;
+  std::fprintf(table, "%s\n", outcome->description.c_str());
+  print_table_head(table);
+  print_route_row(table, *outcome);
+  print_speed(stderr, outcome->sim_s, outcome->wall_s, outcome->sweeps);
+  if (!render_dir.empty()) std::fprintf(stderr, "%d pictures in %s\n", pictures, render_dir.c_str());
+  if (!render_problem.empty()) {
+    std::fprintf(stderr, "s2d sil run: %s\n", render_problem.c_str());
+    return 1;
+  }
+  if (!sink.write(sim::run_json(*outcome, options))) {
+    std::fprintf(stderr, "s2d sil run: cannot write %s\n", common.json_path.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+int sil_suite(int argc, const char* const* argv) {
+  Common common;
+  std::uint64_t routes = sim::kDefaultSuiteRoutes;
+  ArgParser parser("s2d sil suite",
+                   "Runs the route suite with the expert: per-route results, the suite's driving score, route\n"
+                   "completion and infraction penalty, and the occluded share (LiDAR every --sense-every frames).");
+  common.add_to(parser, 5);
+  parser.integer("routes", "N", "routes to run (default 31)", &routes, 1, 1000);
+  parser.text("json", "PATH", "write the results as JSON ('-' for stdout), required", &common.json_path);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  if (common.json_path.empty()) return usage_error("s2d sil suite", "--json PATH|- is required");
+  JsonSink sink;
+  std::string problem;
+  if (!sink.open(common.json_path, problem)) return usage_error("s2d sil suite", problem);
+
+  const auto town = make_town(common.town_seed);
+  if (!town) return 1;
+  const RunOptions options = common.run_options();
+  const std::vector<sim::RouteSpec> specs = sim::route_suite(*town, common.seed, static_cast<int>(routes));
+  std::vector<RouteOutcome> outcomes;
+  double sim_s = 0.0, wall_s = 0.0;
+  std::uint64_t sweeps = 0;
+  progress(0, static_cast<int>(specs.size()), "");
+  for (const sim::RouteSpec& spec : specs) {
+    auto outcome = sim::run_route(town, spec, options);
+    if (!outcome) {
+      std::fprintf(stderr, "\ns2d sil suite: %s\n", outcome.error().message.c_str());
+      return 1;
+    }
+    sim_s += outcome->sim_s;
+    wall_s += outcome->wall_s;
+    sweeps += outcome->sweeps;
+    char what[128];
+    std::snprintf(what, sizeof what, "%s %s DS %.1f", spec.name.c_str(), std::string(sim::to_string(spec.kind)).c_str(),
+                  outcome->result.driving_score);
+    outcomes.push_back(std::move(*outcome));
+    progress(static_cast<int>(outcomes.size()), static_cast<int>(specs.size()), what);
+  }
+  const sim::SuiteOutcome suite = sim::summarise(common.seed, std::move(outcomes));
+  std::FILE* table = common.json_path == "-" ? stderr : stdout;
+  print_table_head(table);
+  for (const RouteOutcome& r : suite.routes) print_route_row(table, r);
+  const auto& s = suite.suite;
+  std::fprintf(table, "suite (%zu routes, %s rules): RC %.2f  IP %.3f  DS %.2f  collisions/km %.3f  mean speed %.2f m/s\n",
+               s.routes, std::string(sim::to_string(options.rules)).c_str(), s.route_completion, s.infraction_penalty,
+               s.driving_score, s.collisions_per_km, s.mean_speed_m_s);
+  std::fprintf(table, "occluded share: %.3f (%llu of %llu object samples near the route ahead; ego blind %llu)\n",
+               suite.occlusion.occluded_share(), static_cast<unsigned long long>(suite.occlusion.covered),
+               static_cast<unsigned long long>(suite.occlusion.samples),
+               static_cast<unsigned long long>(suite.occlusion.ego_blind));
+  std::fprintf(table, "%s\n", std::string(sim::kTrafficControlNote).c_str());
+  print_speed(stderr, sim_s, wall_s, sweeps);
+  if (!sink.write(sim::suite_outcome_json(suite, options))) {
+    std::fprintf(stderr, "s2d sil suite: cannot write %s\n", common.json_path.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace s2d::tools
