@@ -103,6 +103,7 @@ void RightOfWayArbiter::decide(std::span<const Participant> ps, std::span<RightO
         const double dq = q.to_entry + z.other_in;
         if (q.to_entry + z.other_out + q.length < 0.0) continue;  // through it
         if (!has_priority(q, dq, p, dp)) continue;
+        if (decision.committed && p.waiting_s > params_.deadlock_patience_s && q.speed < 0.3) continue;
         const double their_arrival = dq <= 0.0 ? 0.0
                                      : q.speed > 1.0 ? dq / q.speed
                                                      : time_to_cover(dq, q.speed, net_->lane(q.connector).speed_limit);
@@ -117,9 +118,10 @@ void RightOfWayArbiter::decide(std::span<const Participant> ps, std::span<RightO
         decision.yield = true;
       }
     }
-    // Creep: after waiting a while, edge up to the first zone instead of the stop line.
-    if (decision.yield && !decision.committed && p.waiting_s > params_.creep_after_s && std::isfinite(first_zone)) {
-      decision.stop_distance = std::max(decision.stop_distance, first_zone - params_.zone_margin);
+    // Creep: after waiting a while, edge up from the stop line to the lane end.
+    if (decision.yield && !decision.committed && p.waiting_s > params_.creep_after_s) {
+      const double creep_to = std::min(first_zone - params_.zone_margin, p.to_entry - 0.5);
+      decision.stop_distance = std::max(decision.stop_distance, creep_to);
     }
   }
 }

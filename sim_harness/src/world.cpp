@@ -560,9 +560,11 @@ void World::decide_right_of_way() {
   // Waiting time: held (yielding and nearly stopped) at the same connector.
   const auto count_wait = [&](Mover& m, int p, double speed) {
     if (p < 0) return;
+    // Held: yielding and nearly stopped. The count survives a moment of "go" at walking pace
+    // (the patience rule of RightOfWayArbiter needs it to), and ends once it is on its way.
     if (decisions_[idx(p)].yield && speed < 0.5) {
       m.waiting_s += config_.dt;
-    } else if (!decisions_[idx(p)].yield) {
+    } else if (speed > 2.0) {
       m.waiting_s = 0.0;
     }
   };

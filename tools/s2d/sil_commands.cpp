@@ -142,6 +142,17 @@ void progress(int done, int total, const std::string& what) {
   std::fflush(stderr);
 }
 
+// "route_07" -> 7: a route of the suite.
+std::optional<int> suite_route_index(const std::string& name) {
+  if (name.size() < 7 || name.compare(0, 6, "route_") != 0) return std::nullopt;
+  int n = 0;
+  for (std::size_t i = 6; i < name.size(); ++i) {
+    if (name[i] < '0' || name[i] > '9' || n > 100000) return std::nullopt;
+    n = 10 * n + (name[i] - '0');
+  }
+  return n;
+}
+
 }  // namespace
 
 int sil_list(int argc, const char* const* argv) {
@@ -178,7 +189,8 @@ int sil_run(int argc, const char* const* argv) {
   std::uint64_t render_every = 5;
   ArgParser parser("s2d sil run",
                    "Runs one scenario with the expert and prints its driving metrics and occlusion statistics.");
-  parser.text("scenario", "NAME", "the scenario (see s2d sil list), required", &scenario);
+  parser.text("scenario", "NAME", "the scenario, or a route of the suite for --seed, e.g. route_07 (see s2d sil list)",
+              &scenario);
   common.add_to(parser, 1);
   parser.text("json", "PATH", "write the result as JSON ('-' for stdout)", &common.json_path);
   parser.text("render", "DIR", "write BEV pictures of the frames as PNG into DIR", &render_dir);
@@ -186,7 +198,8 @@ int sil_run(int argc, const char* const* argv) {
   if (auto code = parser.parse(argc, argv)) return *code;
   if (scenario.empty()) return usage_error("s2d sil run", "--scenario NAME is required (see s2d sil list)");
   const auto kind = sim::scenario_by_name(scenario);
-  if (!kind) return usage_error("s2d sil run", "unknown scenario '" + scenario + "' (see s2d sil list)");
+  const std::optional<int> route_index = suite_route_index(scenario);
+  if (!kind && !route_index) return usage_error("s2d sil run", "unknown scenario '" + scenario + "' (see s2d sil list)");
   JsonSink sink;
   std::string problem;
   if (!sink.open(common.json_path, problem)) return usage_error("s2d sil run", problem);
@@ -195,7 +208,8 @@ int sil_run(int argc, const char* const* argv) {
   const auto town = make_town(common.town_seed);
   if (!town) return 1;
   RunOptions options = common.run_options();
-  const sim::RouteSpec spec = sim::scenario_route(*town, *kind, common.seed);
+  const sim::RouteSpec spec = kind ? sim::scenario_route(*town, *kind, common.seed)
+                                   : sim::route_suite(*town, common.seed, *route_index + 1).back();
   int pictures = 0;
   std::string render_problem;
   sim::FrameObserver observer;

@@ -18,10 +18,15 @@
 //  3. Gap acceptance: a road user without priority still goes when the one with priority will
 //     reach its zone later than our own clearing time plus a critical gap.
 //  4. A yielding road user stops at the stop line (ahead of the zebra at the lane end); after
-//     `creep_after_s` of waiting it creeps up to just short of its first conflict zone, as
-//     drivers edge forward to see and to shorten their own crossing.
-// Committed road users can only be held up by what is ahead of them in their exit lane, which
-// the "don't block the box" rule of the movers (do not enter without room beyond) keeps clear.
+//     `creep_after_s` of waiting it creeps up to the lane end (over the zebra, not into the
+//     intersection, so creeping never makes it committed), as drivers edge forward to see.
+//  5. Inside the intersection (committed), yielding to another committed road user is given up
+//     after `deadlock_patience_s` standing still while that one stands still too: committed road
+//     users can hold each other up in a cycle (A waits for B by this rule, B for C, C is stopped
+//     by A's body in its way), and only moving on breaks it. Moving on stays safe: every road
+//     user still keeps its distance to whatever is in its path corridor.
+// The "don't block the box" rule of the movers (do not enter without room beyond the
+// intersection) keeps committed road users from being held up by their exit lanes.
 
 #include <cstdint>
 #include <limits>
@@ -57,7 +62,8 @@ struct RightOfWayParams {
   double start_accel = 1.5;         // m/s^2: for clearing and arrival times from low speed
   double stop_line_setback = 4.0;   // the stop line is this far before the lane end (zebra + 1 m)
   double creep_after_s = 3.0;
-  double zone_margin = 1.0;         // creeping stops this short of the first conflict zone
+  double zone_margin = 1.0;         // a committed road user yielding stops this short of the zone
+  double deadlock_patience_s = 4.0;
 };
 
 struct Participant {
