@@ -2,6 +2,7 @@
 # datasets. It drives runtimes; nothing below it may include it.
 s2d_add_library(s2d_sim_harness
   SOURCES
+    src/dataset.cpp
     src/geometry.cpp
     src/lidar.cpp
     src/localisation.cpp

@@ -92,7 +92,6 @@ struct TensorToWrite {
 // Writes a safetensors file that SafetensorsFile::open() (and the reference implementation)
 // accepts: every tensor aligned for its dtype, no holes. Init-time and tools only: it
 // allocates and does blocking I/O. The file appears under `path` only once fully written.
-// Returns true on success.
 [[nodiscard]] platform::Expected<void, platform::InitError> write_safetensors(
     const std::string& path, const std::vector<TensorToWrite>& tensors,
     const std::map<std::string, std::string>& metadata);
