@@ -1,6 +1,8 @@
 s2d_add_library(s2d_runtime
   SOURCES
     src/config.cpp
+    src/control/waypoint_controller.cpp
+    src/control/window_pid.cpp
     src/executor.cpp
     src/cycle_loop.cpp
     src/latency_histogram.cpp

@@ -36,3 +36,17 @@ lidar:
 replay:
   paths: []               # KITTI .bin files or directories; relative to this file
   loop: true
+
+# Lateral and longitudinal PID: the 10-waypoint plan -> steer, throttle, brake (binary).
+# Defaults: V2Xverse team_code/v2x_config.py; the rules are TransFuser / TCP control_pid
+# (see runtime/include/s2d/runtime/control/waypoint_controller.hpp). The PIDs step once per
+# decision cycle, so their windows count cycles.
+control:
+  turn:  {kp: 1.0, ki: 0.2, kd: 0.1, window: 5}    # on heading error = aim angle / 90 deg
+  speed: {kp: 5.0, ki: 1.0, kd: 0.1, window: 20}   # on clip(desired - speed, 0, clip_delta)
+  max_throttle: 0.75      # at most the safety gate's absolute limit, 0.75
+  brake_speed_m_s: 0.1    # a plan slower than this means stop: brake
+  brake_ratio: 1.1        # brake when speed > 1.1 x desired
+  clip_delta_m_s: 0.35
+  waypoint_period_s: 0.5  # the planner's waypoints are 0.5 s apart
+  command_rate_hz: 50     # CAN command frames per second, holding the newest decision

@@ -215,6 +215,33 @@ ReplayConfig read_replay(Section s, const std::filesystem::path& base) {
   return r;
 }
 
+PidGains read_pid(Section s, const PidGains& defaults) {
+  PidGains g;
+  g.kp = s.number<double>("kp", defaults.kp, 0.0, 100.0);
+  g.ki = s.number<double>("ki", defaults.ki, 0.0, 100.0);
+  g.kd = s.number<double>("kd", defaults.kd, 0.0, 100.0);
+  g.window = s.number<std::size_t>("window", defaults.window, kMinPidWindow, kMaxPidWindow);
+  s.reject_unknown_keys();
+  return g;
+}
+
+// The ranges are the envelope the controller and the safety gate were tested in. The
+// throttle bound is the safety gate's absolute limit (drivers/can/safety_gate.hpp, 0.75, the
+// paper's maximum): a larger value would only be cut by the gate and counted as a fault.
+ControlConfig read_control(Section s) {
+  ControlConfig c;
+  c.turn = read_pid(s.section("turn"), c.turn);
+  c.speed = read_pid(s.section("speed"), c.speed);
+  c.max_throttle = s.number<double>("max_throttle", c.max_throttle, 0.0, 0.75);
+  c.brake_speed_m_s = s.number<double>("brake_speed_m_s", c.brake_speed_m_s, 0.0, 5.0);
+  c.brake_ratio = s.number<double>("brake_ratio", c.brake_ratio, 1.0, 2.0);
+  c.clip_delta_m_s = s.number<double>("clip_delta_m_s", c.clip_delta_m_s, 0.01, 10.0);
+  c.waypoint_period_s = s.number<double>("waypoint_period_s", c.waypoint_period_s, 0.05, 2.0);
+  c.command_rate_hz = s.number<double>("command_rate_hz", c.command_rate_hz, 10.0, 100.0);
+  s.reject_unknown_keys();
+  return c;
+}
+
 platform::LogLevel read_log_level(Section s) {
   const std::string name = s.text("level", "info");
   const auto level = platform::parse_log_level(name.c_str());
@@ -235,6 +262,7 @@ RuntimeConfig read_root(const YAML::Node& root, const std::filesystem::path& ori
   c.log_level = read_log_level(s.section("logging"));
   c.lidar = read_lidar(s.section("lidar"));
   c.replay = read_replay(s.section("replay"), origin.parent_path());
+  c.control = read_control(s.section("control"));
   s.reject_unknown_keys();
   return c;
 }

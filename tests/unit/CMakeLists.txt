@@ -63,3 +63,14 @@ s2d_add_test(sim_unit_tests
   # OpenCV here only to read rendered PNGs back.
   LIBS s2d_sim_harness nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs
   LABELS unit sil)
+
+# CAN: codec against the DBC, candump logs, safety gate, emulated bus and command sender.
+s2d_add_test(can_unit_tests
+  SOURCES
+    can/candump_test.cpp
+    can/codec_test.cpp
+    can/command_sender_test.cpp
+    can/dbc_table_test.cpp
+    can/safety_gate_test.cpp
+  LIBS s2d_drivers
+  LABELS unit can)

@@ -14,6 +14,7 @@
 #include "s2d/platform/log.hpp"
 #include "s2d/platform/realtime.hpp"
 #include "s2d/platform/status.hpp"
+#include "s2d/runtime/control/waypoint_controller.hpp"
 
 namespace s2d::runtime {
 
@@ -51,6 +52,7 @@ struct RuntimeConfig {
   platform::LogLevel log_level = platform::LogLevel::kInfo;
   LidarConfig lidar;
   ReplayConfig replay;
+  ControlConfig control;
 };
 
 // Reads and validates a configuration file. Relative replay paths are resolved against the

@@ -1,0 +1,72 @@
+#include "s2d/runtime/control/waypoint_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace s2d::runtime {
+
+namespace {
+
+using platform::Errc;
+using platform::Status;
+
+// Below this the vehicle is standing: V2Xverse / TransFuser zero the heading error so the
+// turn PID's window does not fill with an error the vehicle cannot act on.
+constexpr double kStandingSpeedMS = 0.01;
+// An aim point this close to the vehicle has no meaningful direction (a stop plan whose
+// waypoints sit on the vehicle): steering toward it would swing the wheel on noise.
+constexpr double kMinAimDistanceM = 0.5;
+
+bool plan_ok(const Plan& plan) noexcept {
+  for (const Waypoint& w : plan.waypoints) {
+    if (!std::isfinite(w.x_m) || !std::isfinite(w.y_m)) return false;
+    if (std::abs(w.x_m) > WaypointController::kMaxWaypointRangeM ||
+        std::abs(w.y_m) > WaypointController::kMaxWaypointRangeM) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+WaypointController::WaypointController(const ControlConfig& config) noexcept
+    : config_(config), turn_(config.turn), speed_(config.speed) {}
+
+platform::Expected<ControlOutput> WaypointController::step(const Plan& plan, double speed_m_s) noexcept {
+  if (!plan_ok(plan)) return platform::unexpected(Status(Errc::kInvalidArgument, "plan has a non-finite or out-of-range waypoint"));
+  if (!std::isfinite(speed_m_s) || speed_m_s < 0.0) {
+    return platform::unexpected(Status(Errc::kInvalidArgument, "speed is negative or not finite"));
+  }
+  const Waypoint& w0 = plan.waypoints[0];
+  const Waypoint& w1 = plan.waypoints[1];
+
+  ControlOutput out;
+  // Lateral. atan2(left, forward): positive for an aim point on the left, the opposite of
+  // CARLA's steer sign (see the header).
+  const double aim_x = 0.5 * (w0.x_m + w1.x_m);
+  const double aim_y = 0.5 * (w0.y_m + w1.y_m);
+  double heading_error = std::atan2(aim_y, aim_x) / (0.5 * std::numbers::pi);
+  if (speed_m_s < kStandingSpeedMS || std::hypot(aim_x, aim_y) < kMinAimDistanceM) heading_error = 0.0;
+  out.heading_error = heading_error;
+  out.steer = std::clamp(turn_.step(heading_error), -1.0, 1.0);
+
+  // Longitudinal.
+  const double desired = std::hypot(w1.x_m - w0.x_m, w1.y_m - w0.y_m) / config_.waypoint_period_s;
+  out.desired_speed_m_s = desired;
+  const bool brake = desired < config_.brake_speed_m_s || speed_m_s > config_.brake_ratio * desired;
+  const double delta = std::clamp(desired - speed_m_s, 0.0, config_.clip_delta_m_s);
+  // Stepped every cycle, braking or not, as the reference does: the window keeps its time base.
+  const double throttle = std::clamp(speed_.step(delta), 0.0, config_.max_throttle);
+  out.throttle = brake ? 0.0 : throttle;
+  out.brake = brake ? 1.0 : 0.0;
+  return out;
+}
+
+void WaypointController::reset() noexcept {
+  turn_.reset();
+  speed_.reset();
+}
+
+}  // namespace s2d::runtime
