@@ -49,4 +49,5 @@ control:
   brake_ratio: 1.1        # brake when speed > 1.1 x desired
   clip_delta_m_s: 0.35
   waypoint_period_s: 0.5  # the planner's waypoints are 0.5 s apart
+  aim_time_s: 2.0         # steer toward the plan 2 s ahead (V2Xverse: 0.75 s; see the header)
   command_rate_hz: 50     # CAN command frames per second, holding the newest decision

@@ -237,6 +237,7 @@ ControlConfig read_control(Section s) {
   c.brake_ratio = s.number<double>("brake_ratio", c.brake_ratio, 1.0, 2.0);
   c.clip_delta_m_s = s.number<double>("clip_delta_m_s", c.clip_delta_m_s, 0.01, 10.0);
   c.waypoint_period_s = s.number<double>("waypoint_period_s", c.waypoint_period_s, 0.05, 2.0);
+  c.aim_time_s = s.number<double>("aim_time_s", c.aim_time_s, 0.1, 5.0);
   c.command_rate_hz = s.number<double>("command_rate_hz", c.command_rate_hz, 10.0, 100.0);
   s.reject_unknown_keys();
   return c;

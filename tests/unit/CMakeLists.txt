@@ -74,3 +74,35 @@ s2d_add_test(can_unit_tests
     can/safety_gate_test.cpp
   LIBS s2d_drivers
   LABELS unit can)
+
+# 100 % line coverage of the safety gate: its tests and sources (the gate and the codec it
+# decodes with) compiled with --coverage into an executable of their own, so no other
+# target carries instrumentation; gcovr then checks the gate's source (label coverage).
+if(NOT S2D_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_executable(can_gate_coverage
+    can/safety_gate_test.cpp
+    ${PROJECT_SOURCE_DIR}/drivers/src/can/safety_gate.cpp
+    ${PROJECT_SOURCE_DIR}/drivers/src/can/codec.cpp)
+  target_include_directories(can_gate_coverage PRIVATE ${PROJECT_SOURCE_DIR}/drivers/include)
+  target_compile_definitions(can_gate_coverage PRIVATE
+    S2D_DBC_SOURCE_PATH="${PROJECT_SOURCE_DIR}/drivers/can/select2drive.dbc")
+  target_compile_options(can_gate_coverage PRIVATE --coverage -O0)
+  target_link_options(can_gate_coverage PRIVATE --coverage)
+  target_link_libraries(can_gate_coverage PRIVATE s2d_runtime GTest::gtest GTest::gtest_main s2d_warnings)
+  add_test(NAME can_gate_coverage
+    COMMAND ${PROJECT_SOURCE_DIR}/tests/can/gate_coverage.sh $<TARGET_FILE:can_gate_coverage>
+            ${CMAKE_CURRENT_BINARY_DIR}/CMakeFiles/can_gate_coverage.dir ${PROJECT_SOURCE_DIR})
+  set_tests_properties(can_gate_coverage PROPERTIES LABELS "can;coverage")
+endif()
+
+# The codec's frames through an independent decoder (python-can + canmatrix + the DBC).
+s2d_add_test(can_interop_tests
+  SOURCES can/canmatrix_interop_test.cpp
+  LIBS s2d_drivers
+  LABELS can interop)
+
+# The PID controllers, in closed loop with the SIL vehicle model.
+s2d_add_test(control_tests
+  SOURCES runtime/control_test.cpp runtime/control_config_test.cpp
+  LIBS s2d_sim_harness
+  LABELS unit control)

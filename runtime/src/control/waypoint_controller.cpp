@@ -29,6 +29,20 @@ bool plan_ok(const Plan& plan) noexcept {
   return true;
 }
 
+// The plan as a polyline in time: the vehicle at 0, waypoint k at k + 1 (in waypoint
+// periods), linear between; beyond the last waypoint, the last waypoint.
+Waypoint point_at(const Plan& plan, double periods) noexcept {
+  if (periods <= 0.0) return Waypoint{};
+  const double last = static_cast<double>(kPlanWaypoints);
+  if (periods >= last) return plan.waypoints[kPlanWaypoints - 1];
+  const double whole = std::floor(periods);
+  const double frac = periods - whole;
+  const auto i = static_cast<std::size_t>(whole);  // segment from point i to point i + 1
+  const Waypoint a = i == 0 ? Waypoint{} : plan.waypoints[i - 1];
+  const Waypoint& b = plan.waypoints[i];
+  return {a.x_m + frac * (b.x_m - a.x_m), a.y_m + frac * (b.y_m - a.y_m)};
+}
+
 }  // namespace
 
 WaypointController::WaypointController(const ControlConfig& config) noexcept
@@ -45,8 +59,9 @@ platform::Expected<ControlOutput> WaypointController::step(const Plan& plan, dou
   ControlOutput out;
   // Lateral. atan2(left, forward): positive for an aim point on the left, the opposite of
   // CARLA's steer sign (see the header).
-  const double aim_x = 0.5 * (w0.x_m + w1.x_m);
-  const double aim_y = 0.5 * (w0.y_m + w1.y_m);
+  const Waypoint aim = point_at(plan, config_.aim_time_s / config_.waypoint_period_s);
+  const double aim_x = aim.x_m;
+  const double aim_y = aim.y_m;
   double heading_error = std::atan2(aim_y, aim_x) / (0.5 * std::numbers::pi);
   if (speed_m_s < kStandingSpeedMS || std::hypot(aim_x, aim_y) < kMinAimDistanceM) heading_error = 0.0;
   out.heading_error = heading_error;

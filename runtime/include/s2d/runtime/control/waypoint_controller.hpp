@@ -3,7 +3,8 @@
 //
 // The rules are those of the CARLA agents behind Select2Drive's planner (V2Xverse, which
 // takes them from TransFuser / TCP `control_pid`):
-//   aim point      = mean of waypoints 0 and 1
+//   aim point      = mean of waypoints 0 and 1 (0.75 s ahead; here aim_time_s, default
+//                    2 s: see ControlConfig::aim_time_s for why)
 //   heading error  = angle of the aim point / 90 degrees; 0 when not moving (speed < 0.01
 //                    m/s), so the integral does not accumulate while standing
 //   steer          = clip(turn PID(heading error), -1, 1)
@@ -51,6 +52,17 @@ struct ControlConfig {
   double brake_ratio = 1.1;         // brake when speed > ratio * desired
   double clip_delta_m_s = 0.35;     // the speed error the speed PID sees is clipped to [0, this]
   double waypoint_period_s = 0.5;   // spacing of the planner's waypoints in time
+  // Where on the plan the steering aims, as time ahead along the waypoints (linear between
+  // them, the vehicle at time 0). DEPARTURE from the reference: TransFuser / V2Xverse aim at
+  // the mean of waypoints 0 and 1, i.e. 0.75 s. On the SIL vehicle (0.51 s steering lag,
+  // 30 deg lock) that is underdamped: a 1 m lateral step at 8 m/s overshoots by 0.65 m and
+  // is not within 0.1 m after 18 s (measured, control_tests). The steer law is
+  // proportional to the aim ANGLE, so the look-ahead at which it steers a circle of radius
+  // R exactly is pi L / (kp lock) = 17 m for L = 2.85 m, kp = 1, lock = 0.52 rad, whatever R:
+  // 2 s at 8 m/s. With 2 s the same step settles within 0.1 m in under 1 s with 9 cm
+  // overshoot. CARLA's vehicles turn their wheels much farther per unit of steer, which is
+  // why the short aim works there.
+  double aim_time_s = 2.0;
   double command_rate_hz = 50.0;    // CAN command frames per second (the sender's rate)
 };
 
