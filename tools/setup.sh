@@ -13,6 +13,9 @@ packages=(
   # PyTorch for parity tests, peers and training (Debian's interpreter at /usr/bin/python3);
   # OpenBLAS so torch does not fall back to the reference BLAS; jemalloc for warm peers
   python3-torch python3-numpy libopenblas0-pthread libjemalloc2
+  # CAN: the independent decoder of the codec test (python-can reads candump logs, canmatrix
+  # the DBC) and the safety gate's line-coverage check
+  python3-can python3-canmatrix gcovr
   # the AArch64 cross build of platform/ and kernels/ and its tests under emulation
   g++-aarch64-linux-gnu qemu-user-static libhwy-dev:arm64 libgtest-dev:arm64 libgmock-dev:arm64
 )

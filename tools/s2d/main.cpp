@@ -11,6 +11,7 @@
 #include "bench/kernel_bench.hpp"
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
+#include "s2d/can_commands.hpp"
 
 namespace {
 
@@ -134,6 +135,9 @@ constexpr Command kCommands[] = {
     {"bench", "cycle", "lockstep timing of the whole cycle over recorded scans", bench_cycle},
     {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
     {"bench", "sil", "speed of the SIL harness (LiDAR sweep)", bench_sil},
+    {"can", "encode", "encode steer/throttle/brake into frames, printed as candump -L", tools::can_encode},
+    {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
+    {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
 };
 
 void print_help() {
