@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "s2d/drivers/can/emulated_bus.hpp"
+#include "s2d/platform/alloc_counter.hpp"
 
 namespace s2d::drivers::can {
 namespace {
@@ -208,6 +209,23 @@ TEST_F(SenderTest, RateIsConfigurable) {
   EXPECT_EQ(clamped.period(), milliseconds(10));
   CommandSender slow(mailbox, bus.runtime_side(), SenderConfig{1.0, 1});
   EXPECT_EQ(slow.period(), milliseconds(100));
+}
+
+TEST_F(SenderTest, TicksMakeNoHeapAllocation) {
+  ASSERT_TRUE(platform::counting_active());
+  run(300);  // warm-up (the test's own record of frames allocates; the loop below does not)
+  std::uint64_t decoded_frames = 0;
+  const platform::AllocationScope scope;
+  for (int i = 0; i < 2000; ++i) {
+    const TimePoint now = clock_.now();
+    if ((now - TimePoint{}) % milliseconds(100) == milliseconds(0)) publish(now);
+    (void)sender_.poll(now);
+    TimedCanFrame rx;
+    while (bus_.vehicle_side().receive(rx).is_ok()) decoded_frames += decode(rx.frame) ? 1U : 0U;
+    clock_.advance(milliseconds(1));
+  }
+  EXPECT_EQ(scope.count(), 0U);
+  EXPECT_EQ(decoded_frames, 220U);
 }
 
 TEST(EmulatedBus, CarriesFramesBothWaysWithStampsAndCountsOverflow) {

@@ -7,7 +7,7 @@
 
 #include <fstream>
 #include <map>
-#include <regex>
+#include <cstdio>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -35,43 +35,63 @@ struct DbcMessage {
   std::map<std::string, std::string> attributes;
 };
 
+// std::regex is avoided: GCC 12 warns inside it under -fsanitize (maybe-uninitialized).
 std::map<std::uint32_t, DbcMessage> parse_dbc(const std::string& path) {
   std::ifstream in(path);
   EXPECT_TRUE(in) << "cannot open " << path;
   std::map<std::uint32_t, DbcMessage> messages;
-  const std::regex bo(R"(^BO_ (\d+) (\w+): (\d+) (\w+)\s*$)");
-  const std::regex sg(
-      R"(^ SG_ (\w+) : (\d+)\|(\d+)@([01])([+-]) \(([-0-9.eE]+),([-0-9.eE]+)\) \[([-0-9.eE]+)\|([-0-9.eE]+)\] \"([^\"]*)\" (\w+)\s*$)");
-  const std::regex ba(R"(^BA_ \"(\w+)\" BO_ (\d+) ([-0-9.]+);\s*$)");
   std::string line;
   DbcMessage* current = nullptr;
-  std::smatch m;
   while (std::getline(in, line)) {
-    if (std::regex_match(line, m, bo)) {
-      const auto id = static_cast<std::uint32_t>(std::stoul(m[1]));
+    if (line.rfind("BO_ ", 0) == 0) {
+      unsigned id = 0;
+      char name[64] = {};
+      int length = 0;
+      char sender[64] = {};
+      if (std::sscanf(line.c_str(), "BO_ %u %63[^:]: %d %63s", &id, name, &length, sender) != 4) {
+        ADD_FAILURE() << "BO_ line not understood: " << line;
+        continue;
+      }
       current = &messages[id];
       current->id = id;
-      current->name = m[2];
-      current->length = std::stoi(m[3]);
-    } else if (std::regex_match(line, m, sg)) {
+      current->name = name;
+      current->length = length;
+    } else if (line.rfind(" SG_ ", 0) == 0) {
       EXPECT_NE(current, nullptr) << "SG_ outside a BO_: " << line;
-      if (current == nullptr) continue;
-      DbcSignal s;
-      s.name = m[1];
-      s.start_bit = std::stoi(m[2]);
-      s.length = std::stoi(m[3]);
-      s.little_endian = m[4] == "1";
-      s.is_signed = m[5] == "-";
-      s.factor = std::stod(m[6]);
-      s.offset = std::stod(m[7]);
-      s.min = std::stod(m[8]);
-      s.max = std::stod(m[9]);
-      s.unit = m[10];
-      current->signals.push_back(s);
-    } else if (std::regex_match(line, m, ba)) {
-      messages[static_cast<std::uint32_t>(std::stoul(m[2]))].attributes[m[1]] = m[3];
-    } else if (line.rfind(" SG_", 0) == 0 || line.rfind("BO_ ", 0) == 0) {
-      ADD_FAILURE() << "line not understood by the test's parser: " << line;
+      char name[64] = {};
+      int start = 0, length = 0;
+      char order = 0, sign = 0;
+      double factor = 0, offset = 0, min = 0, max = 0;
+      int consumed = 0;
+      const int n = std::sscanf(line.c_str(), " SG_ %63s : %d|%d@%c%c (%lf,%lf) [%lf|%lf] %n", name, &start, &length,
+                                &order, &sign, &factor, &offset, &min, &max, &consumed);
+      const std::size_t open = static_cast<std::size_t>(consumed);
+      const std::size_t close = line.find('"', open + 1);
+      if (n != 9 || current == nullptr || open >= line.size() || line[open] != '"' || close == std::string::npos) {
+        ADD_FAILURE() << "SG_ line not understood: " << line;
+        continue;
+      }
+      DbcSignal sig;
+      sig.name = name;
+      sig.start_bit = start;
+      sig.length = length;
+      sig.little_endian = order == '1';
+      sig.is_signed = sign == '-';
+      sig.factor = factor;
+      sig.offset = offset;
+      sig.min = min;
+      sig.max = max;
+      sig.unit = line.substr(open + 1, close - open - 1);
+      current->signals.push_back(sig);
+    } else if (line.rfind("BA_ \"", 0) == 0 && line.find("\" BO_ ") != std::string::npos) {
+      char attribute[64] = {};
+      unsigned id = 0;
+      char value[64] = {};
+      if (std::sscanf(line.c_str(), "BA_ \"%63[^\"]\" BO_ %u %63[^;];", attribute, &id, value) != 3) {
+        ADD_FAILURE() << "BA_ line not understood: " << line;
+        continue;
+      }
+      messages[id].attributes[attribute] = value;
     }
   }
   return messages;

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
+#include "s2d/drivers/can/safety_gate.hpp"
 #include "s2d/runtime/config.hpp"
 #include "test_paths.hpp"
 
@@ -83,6 +86,16 @@ TEST(ControlConfig, RejectsBadValuesAndUnknownKeysNamingThem) {
   EXPECT_NE(error_of("control:\n  max_throtle: 0.5\n").find("control.max_throtle: unknown key"), std::string::npos);
   EXPECT_NE(error_of("control:\n  turn: {kp: 1, kj: 2}\n").find("control.turn.kj: unknown key"), std::string::npos);
   EXPECT_NE(error_of("control: 3\n").find("control: must be a mapping"), std::string::npos);
+}
+
+TEST(ControlConfig, ThrottleBoundIsTheSafetyGatesAbsoluteLimit) {
+  // The configuration cannot ask for more throttle than the gate would let through.
+  char yaml[64];
+  std::snprintf(yaml, sizeof yaml, "control: {max_throttle: %.17g}", drivers::can::kLimits.throttle_max);
+  EXPECT_TRUE(parse_config(yaml, "/tmp/x.yaml"));
+  std::snprintf(yaml, sizeof yaml, "control: {max_throttle: %.17g}", drivers::can::kLimits.throttle_max + 1e-9);
+  EXPECT_FALSE(parse_config(yaml, "/tmp/x.yaml"));
+  EXPECT_DOUBLE_EQ(ControlConfig{}.max_throttle, drivers::can::kLimits.throttle_max);
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include <limits>
 #include <vector>
 
+#include "s2d/platform/alloc_counter.hpp"
 #include "s2d/sim_harness/vehicle_dynamics.hpp"
 
 namespace s2d::runtime {
@@ -101,6 +102,17 @@ TEST(WaypointController, RefusesBadInputWithoutTouchingItsState) {
   // State untouched: the first good step equals a fresh controller's.
   WaypointController fresh(ControlConfig{});
   EXPECT_DOUBLE_EQ(c.step(straight_plan(8.0, 0.5), 3.0)->steer, fresh.step(straight_plan(8.0, 0.5), 3.0)->steer);
+}
+
+TEST(WaypointController, StepMakesNoHeapAllocation) {
+  ASSERT_TRUE(platform::counting_active());
+  WaypointController c(ControlConfig{});
+  const Plan plan = straight_plan(8.0, 0.3);
+  double sink = 0.0;
+  const platform::AllocationScope scope;
+  for (int i = 0; i < 1000; ++i) sink += c.step(plan, 0.008 * i)->steer;
+  EXPECT_EQ(scope.count(), 0U);
+  EXPECT_TRUE(std::isfinite(sink));
 }
 
 // --- closed loop -----------------------------------------------------------------------
