@@ -11,6 +11,7 @@
 #include "bench/kernel_bench.hpp"
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
+#include "s2d/can_commands.hpp"
 #include "s2d/sil_commands.hpp"
 
 namespace {
@@ -138,6 +139,9 @@ constexpr Command kCommands[] = {
     {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
     {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
     {"sil", "suite", "run the SIL route suite with the expert (driving score, occluded share)", tools::sil_suite},
+    {"can", "encode", "encode steer/throttle/brake into frames, printed as candump -L", tools::can_encode},
+    {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
+    {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
 };
 
 void print_help() {
