@@ -4,6 +4,7 @@ s2d_add_library(s2d_sim_harness
   SOURCES
     src/actors.cpp
     src/dataset.cpp
+    src/dataset_recorder.cpp
     src/expert.cpp
     src/frame_render.cpp
     src/geometry.cpp

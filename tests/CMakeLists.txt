@@ -40,6 +40,9 @@ set_tests_properties(cli_behaviour PROPERTIES LABELS "unit;cli")
 add_test(NAME can_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/can/can_cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(can_cli PROPERTIES LABELS "can;cli")
 
+add_test(NAME sil_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sil/sil_cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
+set_tests_properties(sil_cli PROPERTIES LABELS "sil;cli")
+
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/lint/layering_check.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering PROPERTIES LABELS "unit;lint")
 

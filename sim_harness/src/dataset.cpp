@@ -144,6 +144,7 @@ Expected<void, InitError> DatasetWriter::write(const DatasetFrame& frame) {
       {"format_version", std::to_string(kDatasetFormatVersion)},
       {"frame", std::to_string(frame.index)},
       {"time_s", nlohmann::json(frame.time_s).dump()},
+      {"route", frame.route},
       {"agents", agents.dump()},
   };
   const std::filesystem::path path = directory_ / "frames" / frame_name(frame.index);

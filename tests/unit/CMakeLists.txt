@@ -58,6 +58,7 @@ s2d_add_test(sim_unit_tests
     sim/random_test.cpp
     sim/render_test.cpp
     sim/road_network_test.cpp
+    sim/scenario_test.cpp
     sim/town_test.cpp
     sim/traffic_models_test.cpp
     sim/vehicle_dynamics_test.cpp

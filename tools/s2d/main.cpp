@@ -139,6 +139,7 @@ constexpr Command kCommands[] = {
     {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
     {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
     {"sil", "suite", "run the SIL route suite with the expert (driving score, occluded share)", tools::sil_suite},
+    {"sil", "dataset", "write training frames (points, poses, boxes, visibility, expert plan)", tools::sil_dataset},
     {"can", "encode", "encode steer/throttle/brake into frames, printed as candump -L", tools::can_encode},
     {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
     {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},

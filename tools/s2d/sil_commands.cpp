@@ -3,7 +3,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -13,6 +15,7 @@
 #include <vector>
 
 #include "cli/arg_parser.hpp"
+#include "s2d/sim_harness/dataset_recorder.hpp"
 #include "s2d/sim_harness/frame_render.hpp"
 #include "s2d/sim_harness/scenario.hpp"
 #include "s2d/sim_harness/suite.hpp"
@@ -34,6 +37,8 @@ struct Common {
   std::uint64_t sense_every = 1;
   bool no_lidar = false;
   bool noise = false;
+  std::uint64_t occlusion_ahead_m = 30;
+  std::uint64_t occlusion_lateral_m = 8;
 
   void add_to(ArgParser& p, std::uint64_t default_sense_every) {
     sense_every = default_sense_every;
@@ -45,6 +50,10 @@ struct Common {
     p.integer("sense-every", "N", "LiDAR sweeps every N-th 0.1 s frame (occlusion statistics)", &sense_every, 1, 1000);
     p.flag("no-lidar", "no LiDAR at all (no occlusion statistics; the world's own speed)", &no_lidar);
     p.flag("noise", "perturb the expert's controls (Ornstein-Uhlenbeck, as for imitation-learning data)", &noise);
+    p.integer("occlusion-ahead-m", "M", "occlusion statistics: objects up to M metres ahead along the route (default 30)",
+              &occlusion_ahead_m, 1, 200);
+    p.integer("occlusion-lateral-m", "M", "occlusion statistics: objects up to M metres beside the route (default 8)",
+              &occlusion_lateral_m, 1, 100);
   }
 
   [[nodiscard]] RunOptions run_options() const {
@@ -53,6 +62,8 @@ struct Common {
     o.world.sensing.enabled = !no_lidar;
     o.world.sensing.every_n_frames = static_cast<int>(sense_every);
     o.expert.noise.enabled = noise;
+    o.occlusion.ahead_m = static_cast<double>(occlusion_ahead_m);
+    o.occlusion.lateral_m = static_cast<double>(occlusion_lateral_m);
     return o;
   }
 };
@@ -302,6 +313,89 @@ int sil_suite(int argc, const char* const* argv) {
     std::fprintf(stderr, "s2d sil suite: cannot write %s\n", common.json_path.c_str());
     return 1;
   }
+  return 0;
+}
+
+namespace {
+
+// The routes a dataset draws from: the suite of --seed, or one scenario again and again with
+// seeds counting up from --seed. `k` is the route's place in that sequence.
+sim::RouteSpec dataset_route(const sim::Town& town, std::optional<sim::ScenarioKind> kind, std::uint64_t seed,
+                             const std::vector<sim::RouteSpec>& suite, std::size_t k) {
+  if (!kind) return suite[k % suite.size()];
+  sim::RouteSpec spec = sim::scenario_route(town, *kind, seed + k);
+  spec.name += "_seed" + std::to_string(seed + k);
+  return spec;
+}
+
+}  // namespace
+
+int sil_dataset(int argc, const char* const* argv) {
+  Common common;
+  std::string out_dir, scenario;
+  std::uint64_t frames = 0;
+  ArgParser parser("s2d sil dataset",
+                   "Writes training frames (docs/sil_dataset.md): every agent's points and poses, the ground-truth\n"
+                   "boxes, per-agent visibility and the expert's plan, from the route suite of --seed (or one\n"
+                   "scenario with seeds counting up), a frame every --sense-every 0.1 s frames.");
+  common.add_to(parser, 1);
+  parser.text("out", "DIR", "the dataset directory (created; one that holds a dataset is refused), required", &out_dir);
+  parser.integer("frames", "N", "frames to write, required", &frames, 1, 10000000);
+  parser.text("scenario", "NAME", "draw every route from this scenario instead of the suite", &scenario);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  if (out_dir.empty()) return usage_error("s2d sil dataset", "--out DIR is required");
+  if (frames == 0) return usage_error("s2d sil dataset", "--frames N is required");
+  if (common.no_lidar) return usage_error("s2d sil dataset", "--no-lidar leaves nothing to write");
+  std::optional<sim::ScenarioKind> kind;
+  if (!scenario.empty()) {
+    kind = sim::scenario_by_name(scenario);
+    if (!kind) return usage_error("s2d sil dataset", "unknown scenario '" + scenario + "' (see s2d sil list)");
+  }
+  const auto town = make_town(common.town_seed);
+  if (!town) return 1;
+  RunOptions options = common.run_options();
+  const double interval_s = 0.1 * static_cast<double>(common.sense_every);
+  const std::string source = kind ? scenario + " from seed " + std::to_string(common.seed)
+                                  : "route suite of seed " + std::to_string(common.seed);
+  auto writer = sim::DatasetWriter::create(out_dir, {common.seed, source, sim::lidar_spec_json(options.world.lidar), interval_s});
+  if (!writer) return usage_error("s2d sil dataset", writer.error().message);
+  sim::DatasetRecorder recorder(*writer);
+  const std::vector<sim::RouteSpec> suite = sim::route_suite(*town, common.seed);
+
+  std::uint64_t written = 0;
+  std::string problem;
+  const auto start = std::chrono::steady_clock::now();
+  progress(0, static_cast<int>(frames), "");
+  for (std::size_t k = 0; written < frames && problem.empty(); ++k) {
+    const sim::RouteSpec spec = dataset_route(*town, kind, common.seed, suite, k);
+    // Stop the last route once it has given what is still missing.
+    options.max_sim_s = static_cast<double>(frames - written + 1) * interval_s;
+    const auto observer = [&](const sim::FrameView& view) {
+      if (written >= frames || !problem.empty() || !view.frame) return;
+      if (auto ok = recorder.record(view, written); !ok) {
+        problem = ok.error().message;
+        return;
+      }
+      ++written;
+      if (written % 10 == 0 || written == frames) progress(static_cast<int>(written), static_cast<int>(frames), spec.name);
+    };
+    const std::uint64_t before = written;
+    auto outcome = sim::run_route(town, spec, options, observer);
+    if (!outcome) problem = outcome.error().message;
+    else if (written == before && problem.empty()) problem = spec.name + " gave no frame with the ego's sweep";
+  }
+  if (!problem.empty()) {
+    std::fprintf(stderr, "\ns2d sil dataset: %s\n", problem.c_str());
+    return 1;
+  }
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double fps = wall_s > 0.0 ? static_cast<double>(written) / wall_s : 0.0;
+  if (auto ok = writer->finish(fps); !ok) {
+    std::fprintf(stderr, "s2d sil dataset: %s\n", ok.error().message.c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "%llu frames in %s: %.1f frames/s generated\n", static_cast<unsigned long long>(written),
+               out_dir.c_str(), fps);
   return 0;
 }
 

@@ -3,7 +3,7 @@
 
     from sil_dataset import Dataset
     data = Dataset("out/dataset")
-    frame = data.frame(0)           # dict of numpy arrays, plus "meta" (frame, time, agents)
+    frame = data.frame(0)           # dict of numpy arrays, plus "meta" (frame, time, route, agents)
     frame["agent0.points"]          # (N, 4) float32: x, y, z, intensity in the ego sensor frame
     frame["boxes"]                  # (M, 9) float32: x, y, z, length, width, height, yaw, vx, vy
 
@@ -31,6 +31,7 @@ def load_frame(path):
     frame = {name: np.frombuffer(data, dtype=NUMPY_DTYPES[dtype]).reshape(shape)
              for name, (dtype, shape, data) in tensors.items()}
     frame["meta"] = {"frame": int(metadata["frame"]), "time_s": float(metadata["time_s"]),
+                     "route": metadata.get("route", ""),
                      "agents": json.loads(metadata["agents"])}
     return frame
 

@@ -50,7 +50,8 @@ struct DatasetAgent {
 
 struct DatasetFrame {
   std::uint64_t index = 0;
-  double time_s = 0.0;
+  double time_s = 0.0;      // since the start of its route
+  std::string route;        // the scenario or suite route the frame comes from (may be empty)
   std::span<const DatasetAgent> agents;  // agents[0] is the ego
   std::span<const DatasetBox> boxes;
   double ego_speed = 0.0;

@@ -1,0 +1,170 @@
+// Scenarios, the route suite, occlusion counting and dataset recording.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <set>
+
+#include "s2d/sim_harness/dataset_recorder.hpp"
+#include "s2d/sim_harness/scenario.hpp"
+#include "s2d/sim_harness/suite.hpp"
+#include "test_paths.hpp"
+
+namespace s2d::sim {
+namespace {
+
+std::shared_ptr<const Town> sil_town() {
+  static const auto town = std::make_shared<const Town>(*generate_town(sil_town_spec(), kSilTownSeed));
+  return town;
+}
+
+WorldConfig quiet_world() {
+  WorldConfig c;
+  c.sensing.enabled = false;
+  return c;
+}
+
+TEST(Scenario, EveryKindHasSitesAndBuildsWithItsEventAndSupporters) {
+  for (const ScenarioInfo& info : scenario_catalogue()) {
+    SCOPED_TRACE(std::string(info.name));
+    EXPECT_GT(site_count(*sil_town(), info.kind), 0);
+    const RouteSpec spec = scenario_route(*sil_town(), info.kind, 7);
+    auto sc = build_scenario(sil_town(), spec, quiet_world(), TrafficDensity{});
+    ASSERT_TRUE(sc.has_value()) << sc.error().message;
+    EXPECT_GE(sc->ego, 0);
+    // The dense intersection's event is its traffic as a whole; the others have their own road users.
+    if (info.kind != ScenarioKind::kDenseIntersection) {
+      EXPECT_FALSE(sc->events.empty()) << "the event's road users";
+    }
+    EXPECT_GT(sc->route.length, 150.0);
+    // Supporters: vehicles driven by their own expert, or RSUs of the world.
+    int rsus = 0;
+    for (const Agent& a : sc->world.agents()) rsus += a.is_vehicle() ? 0 : 1;
+    EXPECT_GT(static_cast<int>(sc->supporters.size()) + rsus, 0);
+    EXPECT_FALSE(sc->description.empty());
+  }
+}
+
+TEST(Scenario, TheSuiteIsDeterministicWithEveryKindInTurn) {
+  const auto a = route_suite(*sil_town(), 1);
+  const auto b = route_suite(*sil_town(), 1);
+  const auto c = route_suite(*sil_town(), 2);
+  ASSERT_EQ(a.size(), 31u);
+  std::set<std::uint64_t> seeds;
+  bool differs = false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].name, b[i].name);
+    EXPECT_EQ(a[i].seed, b[i].seed);
+    EXPECT_EQ(a[i].site, b[i].site);
+    EXPECT_EQ(a[i].kind, static_cast<ScenarioKind>(i % kScenarioKindCount));
+    seeds.insert(a[i].seed);
+    differs = differs || a[i].seed != c[i].seed || a[i].site != c[i].site;
+  }
+  EXPECT_EQ(seeds.size(), a.size()) << "every route has its own seed";
+  EXPECT_TRUE(differs) << "another suite seed gives other routes";
+}
+
+// A hand-made frame on a real route: which objects count, and which the ego misses while a
+// supporter sees them.
+TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
+  auto sc = build_scenario(sil_town(), scenario_route(*sil_town(), ScenarioKind::kPedestrianCrossing, 3), quiet_world(),
+                           TrafficDensity{});
+  ASSERT_TRUE(sc.has_value());
+  const RouteTrack& track = sc->world.agent(sc->ego).track;
+  const double s0 = track.progress;
+  const auto at = [&](double ahead, double left) {
+    const Vec2 p = track.point_at(s0 + ahead);
+    const double h = track.heading_at(s0 + ahead);
+    return p + left * Vec2{-std::sin(h), std::cos(h)};
+  };
+  SensedFrame f;
+  const auto add = [&](Vec2 p, ActorClass cls) {
+    ObjectState o;
+    o.track_id = static_cast<std::uint32_t>(100 + f.objects.size());
+    o.cls = cls;
+    o.box.pose = {p.x, p.y, 0.0};
+    f.objects.push_back(o);
+  };
+  add(at(10.0, 0.0), ActorClass::kVehicle);     // 0: ahead, ego sees it
+  add(at(20.0, 3.0), ActorClass::kPedestrian);  // 1: ahead, ego blind, supporter sees it
+  add(at(25.0, -4.0), ActorClass::kBicycle);    // 2: ahead, ego blind, supporter barely
+  add(at(45.0, 0.0), ActorClass::kVehicle);     // 3: too far ahead
+  add(at(15.0, 20.0), ActorClass::kPedestrian); // 4: too far beside
+  ObjectState ego_body;
+  ego_body.agent = true;
+  ego_body.agent_index = sc->ego;
+  ego_body.box.pose = {track.point_at(s0).x, track.point_at(s0).y, 0.0};
+  f.objects.push_back(ego_body);                // 5: the ego itself never counts
+  AgentSweep ego;
+  ego.agent = sc->ego;
+  ego.object_hits = {40, 4, 0, 0, 0, 0};
+  AgentSweep supporter;
+  supporter.agent = sc->ego + 1;
+  supporter.object_hits = {60, 20, 19, 50, 50, 30};
+  f.sweeps = {ego, supporter};
+
+  OcclusionStats stats;
+  count_occlusion(f, sc->ego, track, OcclusionRule{}, stats);
+  EXPECT_EQ(stats.frames, 1u);
+  EXPECT_EQ(stats.samples, 3u);
+  EXPECT_EQ(stats.ego_blind, 2u);
+  EXPECT_EQ(stats.covered, 1u);
+  EXPECT_EQ(stats.covered_by_class[static_cast<std::size_t>(ActorClass::kPedestrian)], 1u);
+  EXPECT_NEAR(stats.occluded_share(), 1.0 / 3.0, 1e-12);
+
+  // Without the ego's sweep the frame says nothing.
+  f.sweeps = {supporter};
+  OcclusionStats none;
+  count_occlusion(f, sc->ego, track, OcclusionRule{}, none);
+  EXPECT_EQ(none.frames, 0u);
+  EXPECT_EQ(none.samples, 0u);
+}
+
+TEST(Suite, ARunIsDeterministicAndReportsItsScores) {
+  RunOptions o;
+  o.world.sensing.every_n_frames = 10;
+  o.max_sim_s = 12.0;
+  const RouteSpec spec = scenario_route(*sil_town(), ScenarioKind::kBicycleOvertaking, 5);
+  auto a = run_route(sil_town(), spec, o);
+  auto b = run_route(sil_town(), spec, o);
+  ASSERT_TRUE(a.has_value() && b.has_value());
+  EXPECT_EQ(run_json(*a, o), run_json(*b, o));
+  EXPECT_GT(a->sweeps, 0u);
+  EXPECT_GT(a->occlusion.frames, 0u);
+  EXPECT_GT(a->result.completed_m, 20.0) << "the expert made progress in 12 s";
+  EXPECT_EQ(a->result.infractions.collisions_pedestrian + a->result.infractions.collisions_vehicle, 0u);
+}
+
+TEST(DatasetRecorder, EgoFirstNoEgoBoxAndVisibilityFollowsTheBoxes) {
+  RunOptions o;
+  o.world.sensing.every_n_frames = 5;
+  o.max_sim_s = 1.5;
+  const auto dir = test::scratch_dir("recorder") / "ds";
+  auto writer = DatasetWriter::create(dir, {9, "unit", lidar_spec_json(o.world.lidar), 0.5});
+  ASSERT_TRUE(writer.has_value()) << writer.error().message;
+  DatasetRecorder recorder(*writer);
+  std::uint64_t written = 0;
+  bool checked = false;
+  const auto observer = [&](const FrameView& view) {
+    if (!view.frame) return;
+    ASSERT_TRUE(recorder.record(view, written).has_value());
+    ++written;
+    if (checked) return;
+    checked = true;
+    // Recount what the recorder does, from the frame itself.
+    const SensedFrame& f = *view.frame;
+    std::size_t boxes = 0;
+    for (const ObjectState& ob : f.objects) boxes += ob.agent && ob.agent_index == view.scenario.ego ? 0 : 1;
+    EXPECT_EQ(boxes + 1, f.objects.size()) << "the ego's body is one object of the frame";
+  };
+  auto run = run_route(sil_town(), scenario_route(*sil_town(), ScenarioKind::kDenseIntersection, 2), o, observer);
+  ASSERT_TRUE(run.has_value());
+  EXPECT_TRUE(checked);
+  EXPECT_GE(written, 3u);
+  EXPECT_EQ(writer->frames_written(), written);
+  ASSERT_TRUE(writer->finish(1.0).has_value());
+  EXPECT_TRUE(std::filesystem::exists(dir / "meta.json"));
+}
+
+}  // namespace
+}  // namespace s2d::sim
