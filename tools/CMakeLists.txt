@@ -14,7 +14,7 @@ add_executable(s2d-runtime s2d_runtime/main.cpp)
 target_link_libraries(s2d-runtime PRIVATE s2d_runtime_app s2d_cli s2d_alloc_hooks s2d_warnings)
 
 # The benchmarks behind `s2d bench kernels`: cases, the machine's limits, and the peers.
-add_library(s2d_bench STATIC bench/cases_core.cpp bench/cases_eigen.cpp bench/cases_lidar.cpp bench/cases_pillars.cpp
+add_library(s2d_bench STATIC bench/cases_core.cpp bench/cases_eigen.cpp bench/cases_lidar.cpp bench/cases_world.cpp bench/cases_pillars.cpp
   bench/cases_tail.cpp
   bench/harness.cpp bench/kernel_bench.cpp bench/sil_bench.cpp
   bench/machine_limits.cpp)

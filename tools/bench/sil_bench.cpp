@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "bench/cases_lidar.hpp"
+#include "bench/cases_world.hpp"
 #include "bench/harness.hpp"
 
 namespace s2d::tools::bench {
@@ -27,6 +28,15 @@ int run_sil_bench(const SilBenchOptions& options) {
       records.push_back(r);
       print_row(table_out, r);
     }
+  }
+  for (const BenchCase& bc : world_cases()) {  // sequential: one thread only
+    std::fprintf(stderr, "timing %s %s ...\n", bc.name.c_str(), bc.shape.c_str());
+    const double ms = median_ms(single, bc.run);
+    json one = record_of(bc, 1, "scalar", ms, none);
+    one["real_time_factor"] = 50.0 / ms;  // a step is 0.05 s of simulated time
+    records.push_back(one);
+    print_row(table_out, one);
+    std::fprintf(table_out, "  the world steps %.0fx faster than real time\n", 50.0 / ms);
   }
   if (options.json_path == "-") {
     std::printf("%s\n", records.dump(2).c_str());
