@@ -2,7 +2,8 @@
 # One entry point for people and CI. Every command does the whole set-up first (Debian
 # packages, configure, build), so it works the same on a fresh machine and a warm one.
 #
-#   tools/dev.sh demo    set up, build, and run the runtime's cycle over the recorded scans
+#   tools/dev.sh demo    set up, build, run the default SIL scenario with pictures, then the
+#                        runtime's cycle over the recorded scans
 #   tools/dev.sh test    set up, build, and run the whole test suite (release, then
 #                        AddressSanitizer + UBSan, ThreadSanitizer, and the AArch64 cross
 #                        build of platform/ and kernels/ under qemu)
@@ -48,8 +49,12 @@ case "$cmd" in
   demo)
     setup
     build release
-    step "demo: s2d-runtime, 100 ms cycle on the steady clock over $(shared_scans)"
     mkdir -p build/demo
+    step "demo: SIL run of the default scenario (pedestrian_crossing, the expert driving), BEV pictures in build/demo/frames"
+    rm -rf build/demo/frames
+    build/release/tools/s2d sil run --scenario pedestrian_crossing --seed 1 --render build/demo/frames \
+      --render-every 5 --json build/demo/sil_run.json
+    step "demo: s2d-runtime, 100 ms cycle on the steady clock over $(shared_scans)"
     build/release/tools/s2d-runtime --config runtime/config/runtime.yaml --scans "$(shared_scans)" \
       --cycles 50 --stats-json build/demo/stats.json
     ;;
