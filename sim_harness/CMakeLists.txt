@@ -3,6 +3,7 @@
 s2d_add_library(s2d_sim_harness
   SOURCES
     src/actors.cpp
+    src/can_actuation.cpp
     src/dataset.cpp
     src/dataset_recorder.cpp
     src/expert.cpp

@@ -78,9 +78,25 @@ void describe_route(json& j, const RouteOutcome& o) {
   j["occlusion"] = occlusion_json(o.occlusion);
   j["sim_s"] = o.sim_s;
   j["expert_decisions"] = reasons_json(o);
+  j["driver"] = std::string(to_string(o.driver));
+  if (o.driver == EgoDriver::kExpertThroughCan) {
+    const CanActuationStats& a = o.actuation;
+    j["actuation"] = {{"decisions", a.decisions},
+                      {"plans_refused", a.plans_refused},
+                      {"frames_sent", a.sender.frames_sent},
+                      {"frames_applied", a.frames_applied},
+                      {"frames_rejected", a.frames_rejected},
+                      {"send_failures", a.sender.send_failures},
+                      {"missed_ticks", a.sender.missed_ticks},
+                      {"gate_interventions", a.gate_interventions}};
+  }
 }
 
 }  // namespace
+
+std::string_view to_string(EgoDriver driver) noexcept {
+  return driver == EgoDriver::kExpertThroughCan ? "expert-can" : "expert";
+}
 
 std::string_view to_string(RulesPreset preset) noexcept {
   return preset == RulesPreset::kLeaderboard ? "leaderboard" : "v2xverse";
@@ -146,6 +162,14 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
   for (int a : sc.supporters)
     supporters.emplace_back(w, a, supporter_config, expert_rng.stream(static_cast<std::uint64_t>(a)));
 
+  std::unique_ptr<CanActuatedEgo> can_ego;
+  out.driver = options.driver;
+  if (options.driver == EgoDriver::kExpertThroughCan) {
+    auto created = CanActuatedEgo::create(options.control);
+    if (!created) return platform::unexpected(created.error());
+    can_ego = std::move(*created);
+  }
+
   monitor.tick(w.ego_sample(sc.ego));
   const int per_frame = w.config().steps_per_frame;
   ExpertOutput plan;
@@ -154,17 +178,16 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
     const bool cycle = w.steps() % static_cast<std::uint64_t>(per_frame) == 0;
     if (cycle) {
       plan = ego.drive(w);
-      w.set_control(sc.ego, plan.control);
-      ++out.expert_reasons[static_cast<std::size_t>(plan.reason)];
-      if (std::getenv("S2D_DEBUG") && w.steps() % 10 == 0) {
-        const RightOfWay& rw = w.right_of_way(sc.ego);
-        std::fprintf(stderr, "t %.1f v %.1f prog %.1f reason %s obst %u rw yield %d stop %.1f blocker %u committed %d\n", w.time_s(),
-                     w.agent(sc.ego).state.speed_m_s, w.agent(sc.ego).track.progress, std::string(to_string(plan.reason)).c_str(),
-                     plan.obstruction, rw.yield, rw.stop_distance, rw.blocker, rw.committed);
+      if (can_ego) {
+        can_ego->decide(plan, w.agent(sc.ego).state.speed_m_s, w.time_s());
+      } else {
+        w.set_control(sc.ego, plan.control);
       }
+      ++out.expert_reasons[static_cast<std::size_t>(plan.reason)];
       for (Expert& e : supporters)
         if (w.agent(e.agent()).active) w.set_control(e.agent(), e.drive(w).control);
     }
+    if (can_ego) w.set_control(sc.ego, can_ego->step(w.time_s()));
     w.step();
     monitor.tick(w.ego_sample(sc.ego));
     for (const Contact& c : w.contacts())
@@ -181,6 +204,7 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
   out.sim_s = w.time_s();
   out.steps = w.steps();
   out.sweeps = w.counters().sweeps;
+  if (can_ego) out.actuation = can_ego->stats();
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return out;
 }

@@ -44,7 +44,9 @@ struct Common {
     sense_every = default_sense_every;
     p.integer("seed", "N", "seed of everything but the map (default 1)", &seed, 0, UINT64_MAX);
     p.integer("town-seed", "N", "seed of the map (default 1, the fixed Town05-like town)", &town_seed, 0, UINT64_MAX);
-    p.choice("driver", {"expert"}, "who drives the ego (default expert)", &driver);
+    p.choice("driver", {"expert", "expert-can"},
+             "who drives the ego: the expert's own controls (default), or its waypoints through PID, safety\n"
+             "gate, CAN codec and the emulated bus (expert-can)", &driver);
     p.choice("rules", {"v2xverse", "leaderboard"},
              "route rules: V2Xverse's evaluator (blocked 30 s, default) or CARLA leaderboard 1.0", &rules);
     p.integer("sense-every", "N", "LiDAR sweeps every N-th 0.1 s frame (occlusion statistics)", &sense_every, 1, 1000);
@@ -59,6 +61,7 @@ struct Common {
   [[nodiscard]] RunOptions run_options() const {
     RunOptions o;
     o.rules = rules == "leaderboard" ? sim::RulesPreset::kLeaderboard : sim::RulesPreset::kV2xverse;
+    o.driver = driver == "expert-can" ? sim::EgoDriver::kExpertThroughCan : sim::EgoDriver::kExpert;
     o.world.sensing.enabled = !no_lidar;
     o.world.sensing.every_n_frames = static_cast<int>(sense_every);
     o.expert.noise.enabled = noise;

@@ -20,6 +20,8 @@
 #include <string_view>
 #include <vector>
 
+#include "s2d/runtime/control/waypoint_controller.hpp"
+#include "s2d/sim_harness/can_actuation.hpp"
 #include "s2d/sim_harness/expert.hpp"
 #include "s2d/sim_harness/metrics.hpp"
 #include "s2d/sim_harness/scenario.hpp"
@@ -28,6 +30,11 @@
 namespace s2d::sim {
 
 enum class RulesPreset : std::uint8_t { kV2xverse, kLeaderboard };
+
+// Who moves the ego: the expert's own controls, or its waypoints through the runtime's
+// actuation chain (PID, safety gate, CAN codec, emulated bus; can_actuation.hpp).
+enum class EgoDriver : std::uint8_t { kExpert, kExpertThroughCan };
+[[nodiscard]] std::string_view to_string(EgoDriver driver) noexcept;
 [[nodiscard]] std::string_view to_string(RulesPreset preset) noexcept;
 [[nodiscard]] RouteRules rules_of(RulesPreset preset) noexcept;
 
@@ -54,6 +61,8 @@ struct OcclusionStats {
 
 struct RunOptions {
   RulesPreset rules = RulesPreset::kV2xverse;
+  EgoDriver driver = EgoDriver::kExpert;
+  runtime::ControlConfig control;  // for EgoDriver::kExpertThroughCan
   WorldConfig world;            // sensing.every_n_frames limits the sweeps to what statistics need
   ExpertConfig expert;
   TrafficDensity density;
@@ -70,6 +79,8 @@ struct RouteOutcome {
   std::uint64_t steps = 0;
   std::uint64_t sweeps = 0;
   std::array<std::uint64_t, 7> expert_reasons{};  // decisions by ExpertReason
+  EgoDriver driver = EgoDriver::kExpert;
+  CanActuationStats actuation;  // EgoDriver::kExpertThroughCan only
   double wall_s = 0.0;          // not deterministic: never written to JSON
 };
 
