@@ -50,4 +50,5 @@ control:
   clip_delta_m_s: 0.35
   waypoint_period_s: 0.5  # the planner's waypoints are 0.5 s apart
   aim_time_s: 2.0         # steer toward the plan 2 s ahead (V2Xverse: 0.75 s; see the header)
+  aim_distance_m: 12.0    # ... or, when > 0 (the default), 12 m along it (measured in the SIL closed loop)
   command_rate_hz: 50     # CAN command frames per second, holding the newest decision

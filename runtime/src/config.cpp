@@ -238,6 +238,7 @@ ControlConfig read_control(Section s) {
   c.clip_delta_m_s = s.number<double>("clip_delta_m_s", c.clip_delta_m_s, 0.01, 10.0);
   c.waypoint_period_s = s.number<double>("waypoint_period_s", c.waypoint_period_s, 0.05, 2.0);
   c.aim_time_s = s.number<double>("aim_time_s", c.aim_time_s, 0.1, 5.0);
+  c.aim_distance_m = s.number<double>("aim_distance_m", c.aim_distance_m, 0.0, 50.0);
   c.command_rate_hz = s.number<double>("command_rate_hz", c.command_rate_hz, 10.0, 100.0);
   s.reject_unknown_keys();
   return c;

@@ -100,6 +100,8 @@ CanActuationStats CanActuatedEgo::stats() const noexcept {
   CanActuationStats s = stats_;
   s.sender = sender_.stats();
   s.gate_interventions = sender_.gate().total_interventions();
+  for (std::size_t k = 0; k < s.by_reason.size(); ++k)
+    s.by_reason[k] = sender_.gate().count(static_cast<drivers::can::Intervention>(k));
   return s;
 }
 

@@ -89,6 +89,10 @@ void describe_route(json& j, const RouteOutcome& o) {
                       {"send_failures", a.sender.send_failures},
                       {"missed_ticks", a.sender.missed_ticks},
                       {"gate_interventions", a.gate_interventions}};
+    json reasons = json::object();
+    for (std::size_t k = 0; k < a.by_reason.size(); ++k)
+      if (a.by_reason[k] > 0) reasons[drivers::can::intervention_name(static_cast<drivers::can::Intervention>(k))] = a.by_reason[k];
+    j["actuation"]["gate_interventions_by_reason"] = reasons;
   }
 }
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The SIL harness at the command line, end to end: the scenarios and the suite are listed,
 # usage mistakes are one line and exit code 2, the expert meets the suite's targets (route
-# completion >= 95, driving score >= 85) and gives byte-identical JSON for one seed, a run
+# completion >= 95, driving score >= 85) and gives byte-identical JSON for one seed, driving
+# through the CAN chain keeps >= 90 % of its driving score, a run
 # renders BEV pictures and reports its occlusion, and a dataset is written and read back
 # by the numpy-only reader.
 #   sil_cli_test.sh BIN_DIR SOURCE_DIR
@@ -58,6 +59,19 @@ assert s["driving_score"] >= 85.0, s["driving_score"]
 assert 0.0 <= s["infraction_penalty"] <= 1.0
 assert "traffic lights" in json.dumps(s), "the output must say traffic control is not modelled"
 print(f"suite: RC {s['route_completion']:.2f} DS {s['driving_score']:.2f}")
+PY
+
+# The closed loop of the actuation issue: the expert's waypoints through PID, safety gate, CAN
+# codec and the emulated bus keep at least 90 % of the expert's own driving score.
+expect 0 - "$s2d" sil suite --no-lidar --driver expert-can --json "$work/suite_can.json"
+"$py" - "$work/suite1.json" "$work/suite_can.json" <<'PY' || fail "closed loop through CAN"
+import json, sys
+expert, can = (json.load(open(p)) for p in sys.argv[1:3])
+ratio = can["driving_score"] / expert["driving_score"]
+a = can["routes"][0]["actuation"]
+assert a["frames_applied"] > 0 and a["frames_rejected"] == 0 and a["send_failures"] == 0, a
+assert ratio >= 0.9, f"DS {can['driving_score']:.2f} through CAN vs {expert['driving_score']:.2f}: {ratio:.3f}"
+print(f"through CAN: DS {can['driving_score']:.2f} = {100 * ratio:.1f} % of the expert's {expert['driving_score']:.2f}")
 PY
 
 # One scenario with LiDAR: pictures, occlusion statistics, deterministic JSON.

@@ -43,6 +43,23 @@ Waypoint point_at(const Plan& plan, double periods) noexcept {
   return {a.x_m + frac * (b.x_m - a.x_m), a.y_m + frac * (b.y_m - a.y_m)};
 }
 
+// The point `distance` metres along the plan's path (the vehicle, then the waypoints);
+// the last waypoint when the path is shorter.
+Waypoint point_along(const Plan& plan, double distance) noexcept {
+  Waypoint a{};
+  double walked = 0.0;
+  for (const Waypoint& b : plan.waypoints) {
+    const double len = std::hypot(b.x_m - a.x_m, b.y_m - a.y_m);
+    if (len > 0.0 && walked + len >= distance) {
+      const double f = (distance - walked) / len;
+      return {a.x_m + f * (b.x_m - a.x_m), a.y_m + f * (b.y_m - a.y_m)};
+    }
+    walked += len;
+    a = b;
+  }
+  return plan.waypoints[kPlanWaypoints - 1];
+}
+
 }  // namespace
 
 WaypointController::WaypointController(const ControlConfig& config) noexcept
@@ -59,7 +76,9 @@ platform::Expected<ControlOutput> WaypointController::step(const Plan& plan, dou
   ControlOutput out;
   // Lateral. atan2(left, forward): positive for an aim point on the left, the opposite of
   // CARLA's steer sign (see the header).
-  const Waypoint aim = point_at(plan, config_.aim_time_s / config_.waypoint_period_s);
+  const Waypoint aim = config_.aim_distance_m > 0.0
+                           ? point_along(plan, std::max(config_.aim_distance_m, config_.aim_time_s * speed_m_s))
+                           : point_at(plan, config_.aim_time_s / config_.waypoint_period_s);
   const double aim_x = aim.x_m;
   const double aim_y = aim.y_m;
   double heading_error = std::atan2(aim_y, aim_x) / (0.5 * std::numbers::pi);

@@ -33,6 +33,7 @@ TEST(ControlConfig, DefaultsAreTheV2XverseValues) {
   EXPECT_DOUBLE_EQ(c.clip_delta_m_s, 0.35);
   EXPECT_DOUBLE_EQ(c.waypoint_period_s, 0.5);
   EXPECT_DOUBLE_EQ(c.aim_time_s, 2.0);
+  EXPECT_DOUBLE_EQ(c.aim_distance_m, 12.0);
   EXPECT_DOUBLE_EQ(c.command_rate_hz, 50.0);
 }
 

@@ -53,11 +53,25 @@ TEST(WaypointController, TargetOnTheLeftSteersLeft) {
   EXPECT_GT(out->steer, 0.0);
   WaypointController right(ControlConfig{});
   EXPECT_LT(right.step(straight_plan(8.0, -1.0), 8.0)->steer, 0.0);
-  // aim 2 s ahead = waypoint 3 = (16, 1): heading error atan2(1, 16) / 90 deg.
-  EXPECT_NEAR(out->heading_error, std::atan2(1.0, 16.0) / (M_PI / 2), 1e-12);
-  // The reference's aim (0.75 s = mean of waypoints 0 and 1 = (6, 1)), and the
-  // interpolation from the vehicle (0.25 s = half-way to waypoint 0 = (2, 0.5)).
+  // Aim the farther of 2 s at the speed (16 m at 8 m/s) and 12 m along the path (0,0) ->
+  // (4,1) -> (8,1) -> (12,1) -> (16,1): sqrt(17) + 8 m to (12, 1), then 4 - sqrt(17) m more.
+  EXPECT_NEAR(out->heading_error, std::atan2(1.0, 20.0 - std::sqrt(17.0)) / (M_PI / 2), 1e-12);
+  // Slow, the 12 m floor: sqrt(17) + 4 m to (8, 1), then 8 - sqrt(17) m more.
+  WaypointController slow(ControlConfig{});
+  EXPECT_NEAR(slow.step(straight_plan(8.0, 1.0), 2.0)->heading_error, std::atan2(1.0, 16.0 - std::sqrt(17.0)) / (M_PI / 2),
+              1e-12);
+  // A plan shorter than the aim distance: its last waypoint.
+  ControlConfig far_distance;
+  far_distance.aim_distance_m = 45.0;
+  WaypointController far_path(far_distance);
+  EXPECT_NEAR(far_path.step(straight_plan(8.0, 1.0), 8.0)->heading_error, std::atan2(1.0, 40.0) / (M_PI / 2), 1e-12);
+  // In time (aim_distance_m = 0): 2 s = waypoint 3 = (16, 1); the reference's aim (0.75 s =
+  // mean of waypoints 0 and 1 = (6, 1)), and the interpolation from the vehicle (0.25 s =
+  // half-way to waypoint 0 = (2, 0.5)).
   ControlConfig reference;
+  reference.aim_distance_m = 0.0;
+  WaypointController two_seconds(reference);
+  EXPECT_NEAR(two_seconds.step(straight_plan(8.0, 1.0), 8.0)->heading_error, std::atan2(1.0, 16.0) / (M_PI / 2), 1e-12);
   reference.aim_time_s = 0.75;
   WaypointController ref(reference);
   EXPECT_NEAR(ref.step(straight_plan(8.0, 1.0), 8.0)->heading_error, std::atan2(1.0, 6.0) / (M_PI / 2), 1e-12);
@@ -280,6 +294,7 @@ TEST(ClosedLoop, LateralOffsetStepConverges) {
 TEST(ClosedLoop, ReferenceAimIsUnderdampedOnThisVehicle) {
   // Why aim_time_s departs from V2Xverse's 0.75 s: measured here, so the claim stays true.
   ControlConfig reference;
+  reference.aim_distance_m = 0.0;
   reference.aim_time_s = 0.75;
   const LateralResult r = lateral_step(8.0, reference);
   EXPECT_GT(r.overshoot, 0.5);

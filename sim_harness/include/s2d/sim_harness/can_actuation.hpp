@@ -14,6 +14,7 @@
 //
 // Everything is built once (create); decide() and step() do not allocate.
 
+#include <array>
 #include <cstdint>
 #include <memory>
 
@@ -37,6 +38,7 @@ struct CanActuationStats {
   std::uint64_t status_frames = 0;
   drivers::can::SenderStats sender;
   std::uint64_t gate_interventions = 0;
+  std::array<std::uint64_t, static_cast<std::size_t>(drivers::can::Intervention::kCount)> by_reason{};
 };
 
 class CanActuatedEgo {

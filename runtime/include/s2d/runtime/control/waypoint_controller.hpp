@@ -3,8 +3,8 @@
 //
 // The rules are those of the CARLA agents behind Select2Drive's planner (V2Xverse, which
 // takes them from TransFuser / TCP `control_pid`):
-//   aim point      = mean of waypoints 0 and 1 (0.75 s ahead; here aim_time_s, default
-//                    2 s: see ControlConfig::aim_time_s for why)
+//   aim point      = mean of waypoints 0 and 1 (0.75 s ahead; here aim_distance_m along
+//                    the plan, default 12 m, or aim_time_s: see ControlConfig for why)
 //   heading error  = angle of the aim point / 90 degrees; 0 when not moving (speed < 0.01
 //                    m/s), so the integral does not accumulate while standing
 //   steer          = clip(turn PID(heading error), -1, 1)
@@ -63,6 +63,16 @@ struct ControlConfig {
   // overshoot. CARLA's vehicles turn their wheels much farther per unit of steer, which is
   // why the short aim works there.
   double aim_time_s = 2.0;
+  // When > 0, the steering aims along the plan's path (the vehicle, then the waypoints; the
+  // last waypoint when the plan is shorter) at the farther of aim_time_s x speed and this
+  // distance. Measured in the SIL closed loop (expert waypoints -> PID -> CAN -> vehicle, 31
+  // routes, `s2d sil suite --no-lidar --driver expert-can`): the time alone aims too close
+  // when slow and cuts into the oncoming lane after turns. With a distance alone, suite seed
+  // 1 scored 74.3 / 87.4 / 94.6 / 95.7 / 88.6 / 89.0 / 68.7 at 8 / 10 / 12 / 13 / 15 / 17 /
+  // 20 m (time alone, best at 3 s: 86.9; at 2 s: 78.5), and the response is not smooth (single
+  // collisions flip routes). 12 m with the 2 s time kept 97 / 99.5 / 97 % of the expert's own
+  // score on seeds 1 / 2 / 3 and the 8 m/s lateral step response of aim_time_s alone.
+  double aim_distance_m = 12.0;
   double command_rate_hz = 50.0;    // CAN command frames per second (the sender's rate)
 };
 
