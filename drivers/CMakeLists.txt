@@ -4,6 +4,7 @@ s2d_add_library(s2d_drivers
     src/can/codec.cpp
     src/can/command_sender.cpp
     src/can/emulated_bus.cpp
+    src/can/socketcan_bus.cpp
     src/can/safety_gate.cpp
     src/lidar/recorded_scans.cpp
   PUBLIC_DEPS s2d_runtime)

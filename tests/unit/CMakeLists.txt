@@ -106,3 +106,16 @@ s2d_add_test(control_tests
   SOURCES runtime/control_test.cpp runtime/control_config_test.cpp
   LIBS s2d_sim_harness
   LABELS unit control)
+
+# The SocketCAN driver's logic over a datagram socketpair (any Linux kernel, so it runs in
+# every preset), and the same driver on a real CAN_RAW socket on vcan0: skipped, and reported
+# by CTest as skipped, where the kernel has no AF_CAN or no vcan0 (the HIL VM runs it too).
+s2d_add_test(can_socketcan_tests
+  SOURCES can/socketcan_bus_test.cpp
+  LIBS s2d_drivers
+  LABELS unit can)
+s2d_add_test(can_vcan_tests
+  SOURCES can/vcan_test.cpp
+  LIBS s2d_drivers
+  LABELS can vcan)
+set_tests_properties(can_vcan_tests PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
