@@ -6,7 +6,7 @@ target_include_directories(s2d_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${
 target_link_libraries(s2d_cli PRIVATE s2d_warnings)
 
 # The composition root of a runtime process: runtime + drivers, never the simulator.
-add_library(s2d_runtime_app STATIC app/runtime_app.cpp)
+add_library(s2d_runtime_app STATIC app/runtime_app.cpp app/can_drive.cpp app/plan_script.cpp)
 target_include_directories(s2d_runtime_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(s2d_runtime_app PUBLIC s2d_drivers PRIVATE s2d_warnings)
 

@@ -75,6 +75,45 @@ printf '{"id": 288, "signals": {"LongCmd_Throttle": 0.5, "LongCmd_Brake": 0, "Lo
 /usr/bin/python3 "$src/tests/can/canmatrix_decode.py" "$("$s2d" can dbc)" "$work/tick.log" "$work/tick.jsonl" >"$work/py" 2>&1 ||
   fail "canmatrix disagrees with s2d can encode: $(cat "$work/py")"
 
+# s2d-runtime --can: every mistake in the arguments or the plan file is one line and exit 2,
+# found before any bus is opened; without SocketCAN the kernel is named (exit 1), with it a
+# missing interface is a usage error (exit 2). The drive itself runs in the HIL VM.
+runtime="$1/s2d-runtime"
+cfg="$src/runtime/config/runtime.yaml"
+plan="$src/tests/hil/drive.plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0
+contains err "needs --plan-file"
+expect 2 1 "$runtime" --config "$cfg" --plan-file "$plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$plan" --scans /tmp
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$plan" --clock sim
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/missing.plan"
+contains err "cannot open the plan file"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/tick.log"
+contains err "tick.log:1: "
+grep -v '^#' "$plan" | head -1 | sed 's/^[^ ]*/nan/' >"$work/nan.plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/nan.plan"
+contains err "nan.plan:1: 'nan' is not a finite number"
+grep -v '^#' "$plan" | head -1 | sed 's/^[^ ]*/-1/' >"$work/neg.plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/neg.plan"
+contains err "speed must not be negative"
+grep -v '^#' "$plan" | head -1 | sed 's/ [^ ]*$/ 900/' >"$work/far.plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/far.plan"
+contains err "waypoint 9 is farther than 200 m"
+printf '# nothing\n\n' >"$work/empty.plan"
+expect 2 1 "$runtime" --config "$cfg" --can vcan0 --plan-file "$work/empty.plan"
+contains err "no plan lines"
+expect 2 1 "$runtime" --config "$cfg" --can this_name_is_too_long --plan-file "$plan"
+contains err "must have 1 to 15 characters"
+"$runtime" --config "$cfg" --can s2dnosuch0 --plan-file "$plan" >"$work/out" 2>"$work/err"
+got=$?
+if grep -q "no SocketCAN" "$work/err"; then
+  [ "$got" -eq 1 ] || fail "--can without AF_CAN -> exit $got, expected 1"
+else
+  [ "$got" -eq 2 ] || fail "--can s2dnosuch0 -> exit $got, expected 2: $(cat "$work/err")"
+  contains err "no network interface named s2dnosuch0"
+fi
+[ "$(wc -l <"$work/err")" -eq 1 ] || fail "--can s2dnosuch0: expected one line on stderr: $(cat "$work/err")"
+
 if [ "$failures" -ne 0 ]; then
   echo "$failures failure(s)"
   exit 1
