@@ -103,13 +103,11 @@ DriveReport CanDrive::run(const std::atomic<bool>& stop) {
 
 void CanDrive::sender_loop(const std::atomic<bool>& done) {
   const bool attached = logger_.attach_current_thread().is_ok();
-  const platform::Duration period = sender_->period();
   can::GateState shown = sender_->gate().state();
-  TimePoint next = clock_.now();
+  (void)sender_->poll(clock_.now());  // the first tick starts the sender's time grid
   while (!done.load(std::memory_order_acquire)) {
-    clock_.sleep_until(next);
-    const TimePoint now = clock_.now();
-    (void)sender_->poll(now);
+    clock_.sleep_until(sender_->next_due());
+    (void)sender_->poll(clock_.now());
     take_received();
     if (sender_->gate().state() != shown) {
       shown = sender_->gate().state();
@@ -117,7 +115,6 @@ void CanDrive::sender_loop(const std::atomic<bool>& done) {
                   static_cast<unsigned long long>(sender_->stats().ticks),
                   static_cast<unsigned long long>(sender_->gate().total_interventions()));
     }
-    while (next <= now) next += period;  // poll() counts the slots a late wake-up skipped
   }
   if (attached) logger_.detach_current_thread();
 }

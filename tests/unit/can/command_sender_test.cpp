@@ -182,6 +182,17 @@ TEST_F(SenderTest, LatePollsSkipSlotsInsteadOfBursting) {
   EXPECT_EQ(sender_.stats().ticks, 3U);
 }
 
+TEST_F(SenderTest, NextDueIsTheGridASleepingThreadMustWakeOn) {
+  (void)sender_.poll(TimePoint{std::chrono::microseconds(70)});  // a first wake-up 70 us late
+  EXPECT_EQ(sender_.next_due(), TimePoint{std::chrono::microseconds(20070)});
+  // Waking on a grid of its own (20 ms, 40 ms, ...) would be 70 us early each time: no tick.
+  EXPECT_FALSE(sender_.poll(TimePoint{milliseconds(20)}));
+  EXPECT_TRUE(sender_.poll(sender_.next_due()));
+  EXPECT_TRUE(sender_.poll(sender_.next_due() + std::chrono::microseconds(30)));
+  EXPECT_EQ(sender_.next_due(), TimePoint{std::chrono::microseconds(60070)});
+  EXPECT_EQ(sender_.stats().missed_ticks, 0U);
+}
+
 TEST_F(SenderTest, AFullBusIsCountedAndReportedInTheStatusFrame) {
   // Nobody drains the vehicle side: the 64-frame queue fills after 29 ticks.
   for (int ms = 0; ms <= 1000; ms += 20) (void)sender_.poll(TimePoint{milliseconds(ms)});

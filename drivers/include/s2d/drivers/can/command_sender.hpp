@@ -49,6 +49,10 @@ class CommandSender {
   bool poll(platform::TimePoint now) noexcept;
 
   [[nodiscard]] platform::Duration period() const noexcept { return period_; }
+  // When the next tick is due (meaningful after the first poll). A thread that sleeps should
+  // sleep until exactly this: a grid of its own, offset from the sender's by the first
+  // wake-up's latency, would wake just before some ticks are due and lose them unnoticed.
+  [[nodiscard]] platform::TimePoint next_due() const noexcept { return next_due_; }
   [[nodiscard]] const SenderStats& stats() const noexcept { return stats_; }
   [[nodiscard]] const SafetyGate& gate() const noexcept { return gate_; }
 
