@@ -57,3 +57,11 @@ if(S2D_SANITIZE)
     ENVIRONMENT "ASAN_OPTIONS=abort_on_error=0")
 endif()
 add_subdirectory(bench)
+
+# vcan hardware-in-loop: Debian's kernel in qemu-system-x86_64 (TCG, no KVM) runs s2d-runtime
+# on vcan0 with candump recording; the capture is decoded on the host (tests/hil). Alone, so
+# the guest's 50 Hz sender is not starved by parallel tests on a small CI machine.
+add_test(NAME hil_vcan
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hil/run_hil.sh $<TARGET_FILE:s2d-runtime> $<TARGET_FILE:can_vcan_tests>
+          ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/hil)
+set_tests_properties(hil_vcan PROPERTIES LABELS "hil" TIMEOUT 180 RUN_SERIAL TRUE)

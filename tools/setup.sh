@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package the project needs, and nothing else.
-# Idempotent and non-interactive: packages already present are skipped.
+# Installs every Debian 12 package the project needs, and nothing else, then fetches the
+# kernel the HIL VM boots (tests/hil/fetch_kernel.sh: downloaded and unpacked into
+# .cache/hil, not installed). Idempotent and non-interactive: what is present is skipped.
 set -euo pipefail
 
 packages=(
@@ -16,6 +17,8 @@ packages=(
   # CAN: the independent decoder of the codec test (python-can reads candump logs, canmatrix
   # the DBC) and the safety gate's line-coverage check
   python3-can python3-canmatrix gcovr
+  # the vcan HIL test (tests/hil): a VM without KVM, its initramfs, and candump / cansend
+  qemu-system-x86 busybox-static cpio can-utils
   # the AArch64 cross build of platform/ and kernels/ and its tests under emulation
   g++-aarch64-linux-gnu qemu-user-static libhwy-dev:arm64 libgtest-dev:arm64 libgmock-dev:arm64
 )
@@ -36,9 +39,10 @@ for p in "${packages[@]}"; do
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#packages[@]} Debian packages present"
-  exit 0
+else
+  echo "setup: installing ${missing[*]}"
+  $sudo apt-get update -q
+  $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-echo "setup: installing ${missing[*]}"
-$sudo apt-get update -q
-$sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+"$(dirname "${BASH_SOURCE[0]}")/../tests/hil/fetch_kernel.sh"
