@@ -3,8 +3,11 @@
 
 - Sections (runtime output, the driver's vcan tests, the candump -L capture) are complete:
   line counts and SHA-256 as the guest computed them.
-- The runtime exited 0 and reported receiving the injected status frame; the vcan tests
-  passed (none skipped).
+- Two drives of the same plan: after it the planner stalls with an aging plan (`stale`: the
+  gate must stop on the plan's age, 200 ms) and then silently (`silent`: on the lost
+  heartbeat, 150 ms). Each: the runtime exited 0, sent without failure and stopped for that
+  reason; in the first it reported receiving the injected status frame. The driver's vcan
+  tests passed (none skipped).
 - Every frame of the capture, read with python-can and decoded with canmatrix from the DBC:
   E2E CRC-8 recomputed here (poly 0x1D, init 0, xorout 0, data id low byte, high byte, then
   payload bytes 1..7), counters +1 modulo 15 per message, values within the DBC ranges.
@@ -13,8 +16,8 @@
   asks for left steer and throttle; after the plan stopped, a controlled stop: throttle 0,
   steering held at its last engaged value, brake ramping at <= 1.0/s to 0.4 and held, the
   stop starting 200 ms (the gate's plan age limit) after the last plan, give or take a tick.
-  The plan's end is placed on the capture's clock through the injected frame, whose arrival
-  both the runtime (monotonic clock) and candump (wall clock) stamp.
+  The plan's end, a runtime log line on the monotonic clock, is placed on the capture's wall
+  clock through the runtime's line that logs both clocks at once.
 
 usage: check_capture.py CONSOLE_LOG DBC [--vm-seconds S]
 """
@@ -41,7 +44,12 @@ LONG, STEER, STATUS = 0x120, 0x121, 0x320
 RATE_HZ = 50.0
 STOP_BRAKE = 0.4
 STOP_BRAKE_PER_FRAME = 1.0 / RATE_HZ
-PLAN_MAX_AGE_S = 0.2
+# Per drive: the gate's intervention, its limit (the stop follows by up to a tick), the
+# status flag it sets, and whether the status frame was injected.
+DRIVES = {
+    "stale": {"reason": "plan_stale", "limit_s": 0.2, "flag": "Status_PlanStale", "injected": True},
+    "silent": {"reason": "heartbeat_lost", "limit_s": 0.15, "flag": "Status_HeartbeatLost", "injected": False},
+}
 INJECTED = {"Status_Counter": 9, "Status_Mode": 2, "Status_V2xDegraded": 1, "Status_CycleCounter": 4242,
             "Status_DeadlineMisses": 7}
 INJECTED_LOG = "S2D_RuntimeStatus received: counter=9 mode=engaged-degraded flags=0x02 cycle=4242 deadline_misses=7"
@@ -182,7 +190,7 @@ def check_engaged(longs, steers, first_engaged, first_stop):
     check(all(longs[i][2]["LongCmd_Brake"] == 0 for i in engaged), "engaged: brake applied while below plan speed")
 
 
-def check_stop(longs, steers, first_stop, plan_end):
+def check_stop(longs, steers, first_stop, plan_end, limit_s):
     stop = range(first_stop, len(longs))
     held = steers[first_stop - 1][2]["SteerCmd_Steer"]
     brakes = [longs[i][2]["LongCmd_Brake"] for i in stop]
@@ -198,17 +206,8 @@ def check_stop(longs, steers, first_stop, plan_end):
     if plan_end is not None:
         delay = t_stop - plan_end
         print(f"plan ended at {plan_end:.3f} (capture clock); stop began {delay * 1e3:.0f} ms later")
-        check(PLAN_MAX_AGE_S - 0.03 <= delay <= PLAN_MAX_AGE_S + 0.08,
-              f"stop began {delay * 1e3:.0f} ms after the plan ended, expected ~{PLAN_MAX_AGE_S * 1e3:.0f} ms")
-
-
-def runtime_clock_offset(runtime, injected_time):
-    """Capture time minus the runtime's monotonic time, from the injected frame."""
-    for line in runtime:
-        m = re.search(r"S2D_RuntimeStatus received: .* at ([0-9.]+) ms", line)
-        if m:
-            return injected_time - float(m.group(1)) / 1e3
-    return None
+        check(limit_s - 0.03 <= delay <= limit_s + 0.08,
+              f"stop began {delay * 1e3:.0f} ms after the plan ended, expected ~{limit_s * 1e3:.0f} ms")
 
 
 def plan_end_time(runtime, offset):
@@ -220,17 +219,60 @@ def plan_end_time(runtime, offset):
     return None
 
 
-def check_runtime(runtime, vcan_tests, result):
+def check_runtime(runtime, spec, result):
     text = "\n".join(runtime)
     check("runtime_rc=0" in result, f"s2d-runtime failed in the VM: {result}")
-    check(INJECTED_LOG in text, "the runtime did not report the injected status frame")
-    check(re.search(r"can rx: 1 frames: 1 S2D_RuntimeStatus, 0 commands, 0 undecodable, 0 other", text) is not None,
-          "the runtime's receive counts are not exactly the one injected status frame")
+    if spec["injected"]:
+        check(INJECTED_LOG in text, "the runtime did not report the injected status frame")
+        rx = r"can rx: 1 frames: 1 S2D_RuntimeStatus, 0 commands, 0 undecodable, 0 other"
+    else:
+        rx = r"can rx: 0 frames: "
+    check(re.search(rx, text) is not None, f"the runtime's receive counts are not /{rx}/")
     check(re.search(r"can tx: \d+ frames sent, 0 queue full, 0 unavailable, 0 rejected, 0 i/o errors", text)
           is not None, "the runtime reported transmit failures")
-    check("gate: controlled-stop" in text and "plan_stale=1" in text, "the gate did not stop on the stale plan")
-    check("vcan_tests_rc=0" in result and any("[  PASSED  ] 4 tests." in line for line in vcan_tests)
-          and not any("SKIPPED" in line for line in vcan_tests), "the driver's vcan tests did not all pass in the VM")
+    check("gate: controlled-stop" in text and f"{spec['reason']}=1" in text,
+          f"the gate did not stop on {spec['reason']}")
+
+
+def stamp_offset(runtime):
+    """Capture (wall clock) time minus the runtime's monotonic time, from its clocks line."""
+    for line in runtime:
+        m = re.search(r"clocks: monotonic ([0-9.]+) s is wall clock ([0-9.]+) s", line)
+        if m:
+            return float(m.group(2)) - float(m.group(1))
+    check(False, "the runtime did not log its clocks")
+    return None
+
+
+def check_drive(name, runtime, capture, db, result):
+    spec = DRIVES[name]
+    print(f"-- drive '{name}': after the plan, {spec['reason']} expected")
+    check_runtime(runtime, spec, result)
+    frames = decode_capture(capture, db)
+    injected = [f for f in frames if f[1] == STATUS and all(f[2].get(k) == v for k, v in INJECTED.items())]
+    want = 1 if spec["injected"] else 0
+    check(len(injected) == want, f"{len(injected)} injected status frames in the capture, expected {want}")
+    statuses = [f for f in frames if f[1] == STATUS and f not in injected]
+    longs = [f for f in frames if f[1] == LONG]
+    steers = [f for f in frames if f[1] == STEER]
+    print(f"capture: {len(frames)} frames ({len(longs)} 0x120, {len(steers)} 0x121, {len(statuses)} 0x320 "
+          f"from the runtime, {len(injected)} injected)")
+    if len(longs) < 100 or len(statuses) < 10:
+        failures.append(f"{name}: too few frames in the capture to judge")
+        return
+    for frame_id, group in ((LONG, longs), (STEER, steers), (STATUS, statuses)):
+        check_counters(group, frame_id)
+    check_rates(longs, steers, statuses)
+    first_engaged, first_stop = phases(longs, steers)
+    if first_engaged is None or first_stop is None:
+        return
+    check_engaged(longs, steers, first_engaged, first_stop)
+    offset = stamp_offset(runtime)
+    check_stop(longs, steers, first_stop, plan_end_time(runtime, offset) if offset is not None else None,
+               spec["limit_s"])
+    stop_status = [v for t, _, v in statuses if t > longs[first_stop][0] + 0.1]
+    check(stop_status and all(v["Status_Mode"] == 3 and v[spec["flag"]] == 1 for v in stop_status),
+          f"{name}: status frames after the stop do not say controlled-stop with {spec['flag']}")
 
 
 def main():
@@ -239,46 +281,27 @@ def main():
     parser.add_argument("dbc")
     parser.add_argument("--vm-seconds", type=float)
     args = parser.parse_args()
-    console = open(args.console, errors="replace").read()
+    console = open(args.console, errors="replace").read().replace("\r", "")
     if "S2D-HIL FAIL" in console or "S2D-HIL DONE" not in console:
-        tail = "\n".join(console.replace("\r", "").split("\n")[-15:])
-        print(f"FAIL: the VM did not complete the drive:\n{tail}")
+        tail = "\n".join(console.split("\n")[-15:])
+        print(f"FAIL: the VM did not complete the drives:\n{tail}")
         return 1
     found = sections(console)
-    for name in ("RUNTIME", "VCAN_TESTS", "CAPTURE"):
+    for name in [f"{kind}_{drive}" for drive in DRIVES for kind in ("RUNTIME", "CAPTURE")] + ["VCAN_TESTS"]:
         if name not in found:
             print(f"FAIL: no {name} section on the console")
             return 1
-    result = re.search(r"S2D-HIL RESULT .*", console.replace("\r", "")).group(0)
     booted = float(re.search(r"S2D-HIL BOOTED uptime=([0-9.]+)", console).group(1))
     done = float(re.search(r"S2D-HIL DONE uptime=([0-9.]+)", console).group(1))
     vm = f", VM wall time {args.vm_seconds:.1f} s on the host" if args.vm_seconds else ""
     print(f"guest: /init at {booted:.2f} s of uptime, done at {done:.2f} s{vm}")
-    check_runtime(found["RUNTIME"], found["VCAN_TESTS"], result)
-
     db = canmatrix.formats.loadp_flat(args.dbc)
-    frames = decode_capture(found["CAPTURE"], db)
-    injected = [f for f in frames if f[1] == STATUS and all(f[2].get(k) == v for k, v in INJECTED.items())]
-    check(len(injected) == 1, f"{len(injected)} injected status frames in the capture, expected 1")
-    statuses = [f for f in frames if f[1] == STATUS and f not in injected]
-    longs = [f for f in frames if f[1] == LONG]
-    steers = [f for f in frames if f[1] == STEER]
-    print(f"capture: {len(frames)} frames ({len(longs)} 0x120, {len(steers)} 0x121, {len(statuses)} 0x320 "
-          f"from the runtime, {len(injected)} injected)")
-    if len(longs) < 100 or len(statuses) < 10:
-        failures.append("too few frames in the capture to judge")
-    else:
-        for frame_id, group in ((LONG, longs), (STEER, steers), (STATUS, statuses)):
-            check_counters(group, frame_id)
-        check_rates(longs, steers, statuses)
-        first_engaged, first_stop = phases(longs, steers)
-        if first_engaged is not None and first_stop is not None:
-            check_engaged(longs, steers, first_engaged, first_stop)
-            offset = runtime_clock_offset(found["RUNTIME"], injected[0][0]) if injected else None
-            check_stop(longs, steers, first_stop, plan_end_time(found["RUNTIME"], offset))
-            stop_status = [v for t, _, v in statuses if t > longs[first_stop][0] + 0.1]
-            check(stop_status and all(v["Status_Mode"] == 3 and v["Status_PlanStale"] == 1 for v in stop_status),
-                  "status frames after the stop do not say controlled-stop with PlanStale")
+    for name in DRIVES:
+        result = re.search(rf"S2D-HIL RESULT {name} .*", console)
+        check_drive(name, found[f"RUNTIME_{name}"], found[f"CAPTURE_{name}"], db, result.group(0) if result else "")
+    vcan_tests = found["VCAN_TESTS"]
+    check("vcan_tests_rc=0" in console and any("[  PASSED  ] 4 tests." in line for line in vcan_tests)
+          and not any("SKIPPED" in line for line in vcan_tests), "the driver's vcan tests did not all pass in the VM")
     for f in failures[:40]:
         print("FAIL:", f)
     print(f"hil: {len(failures)} failure(s)")

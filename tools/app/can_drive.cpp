@@ -1,5 +1,7 @@
 #include "can_drive.hpp"
 
+#include <time.h>
+
 #include <thread>
 #include <variant>
 
@@ -18,6 +20,17 @@ namespace {
 
 int exit_code_for(platform::Errc code) {
   return code == platform::Errc::kInvalidArgument || code == platform::Errc::kNotFound ? 2 : 1;
+}
+
+// candump -L stamps frames with the wall clock, the runtime logs on the monotonic one: one
+// line with both lets a recording be laid beside the log.
+void log_clocks(platform::Logger& logger) {
+  timespec mono{};
+  timespec wall{};
+  ::clock_gettime(CLOCK_MONOTONIC, &mono);
+  ::clock_gettime(CLOCK_REALTIME, &wall);
+  logger.log(LogLevel::kInfo, "can", "clocks: monotonic %lld.%09ld s is wall clock %lld.%09ld s",
+             static_cast<long long>(mono.tv_sec), mono.tv_nsec, static_cast<long long>(wall.tv_sec), wall.tv_nsec);
 }
 
 const char* plan_end_name(PlanEnd end) {
@@ -41,6 +54,7 @@ Expected<std::unique_ptr<CanDrive>, CanDrive::CreateError> CanDrive::create(cons
   sender.rate_hz = config.control.command_rate_hz;
   drive->sender_ = std::make_unique<can::CommandSender>(drive->commands_, *drive->bus_, sender);
   (void)platform::apply_realtime(config.realtime, logger);
+  log_clocks(logger);
   logger.log(LogLevel::kInfo, "can", "%s open; %zu plan cycles, then %llu more (%s); commands at %.0f Hz",
              drive->options_.interface.c_str(), drive->options_.script.size(),
              static_cast<unsigned long long>(drive->options_.after_plan_cycles), plan_end_name(drive->options_.plan_end),
