@@ -254,7 +254,9 @@ Status SocketCanBus::receive(runtime::TimedCanFrame& out) noexcept {
         note_rx_drops(drops);
       }
     }
-    if (got != static_cast<ssize_t>(sizeof wire) || wire.len > CAN_MAX_DLEN || (wire.can_id & CAN_RTR_FLAG) != 0) {
+    const bool truncated = (msg.msg_flags & MSG_TRUNC) != 0;  // a larger record, e.g. CAN FD
+    if (truncated || got != static_cast<ssize_t>(sizeof wire) || wire.len > CAN_MAX_DLEN ||
+        (wire.can_id & CAN_RTR_FLAG) != 0) {
       bump(counters_.rx_ignored);
       continue;
     }

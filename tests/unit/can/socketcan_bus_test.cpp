@@ -161,6 +161,9 @@ TEST_F(SocketPairBus, RemoteAndWrongSizeFramesAreSkippedAndCounted) {
   too_long.can_id = 0x121;
   too_long.len = 9;
   peer_writes(too_long);
+  std::array<std::uint8_t, CANFD_MTU> fd_record{};  // a CAN FD frame's size: cut to 16 bytes
+  fd_record[4] = 8;
+  ASSERT_EQ(::write(peer_, fd_record.data(), fd_record.size()), static_cast<ssize_t>(CANFD_MTU));
   can_frame ok{};
   ok.can_id = 0x121;
   ok.len = 1;
@@ -168,7 +171,7 @@ TEST_F(SocketPairBus, RemoteAndWrongSizeFramesAreSkippedAndCounted) {
   runtime::TimedCanFrame rx;
   ASSERT_TRUE(bus_->receive(rx).is_ok());
   EXPECT_EQ(rx.frame.id, 0x121U);
-  EXPECT_EQ(bus_->stats().rx_ignored, 3U);
+  EXPECT_EQ(bus_->stats().rx_ignored, 4U);
 }
 
 TEST_F(SocketPairBus, BusOffStopsSendingUntilTheControllerRestarts) {

@@ -54,7 +54,7 @@ struct SocketCanStats {
   std::uint64_t tx_io_errors = 0;     // any other errno, or a short write
   std::uint64_t received = 0;         // data frames handed to the caller
   std::uint64_t rx_dropped = 0;       // dropped by the kernel, receive queue full (SO_RXQ_OVFL)
-  std::uint64_t rx_ignored = 0;       // remote frames, wrong size (not classic CAN)
+  std::uint64_t rx_ignored = 0;       // remote frames, wrong or truncated size (not classic CAN)
   std::uint64_t rx_io_errors = 0;     // recvmsg failures other than "nothing waiting"
   std::uint64_t error_frames = 0;     // every error frame
   std::uint64_t tx_timeouts = 0;      // CAN_ERR_TX_TIMEOUT
