@@ -277,14 +277,14 @@ class Builder {
  private:
   // ---- shared pieces ----
 
-  bool set_route(const Chain& c) {
+  bool set_route(const Chain& c, double speed = 0.0) {
     auto r = net_.route_along(c.lanes, c.start, c.goal);
     if (!r) {
       error_ = r.error().message;
       return false;
     }
     sc_.route = *r;
-    sc_.ego = w_.add_ego(*r, 0.0);
+    sc_.ego = w_.add_ego(*r, speed);
     keep_clear(w_.agent(sc_.ego).body().pose.position(), 20.0);
     return true;
   }
@@ -477,8 +477,16 @@ class Builder {
   void build_bicycle(const Site& site) {
     Rng r = rng_.stream("bicycle");
     const Lane& lane = net_.lane(site.lane);
-    Chain ch = chain_around(net_, lane.id, 0.0, 35.0 + r.uniform(0.0, 20.0), 200.0 + r.uniform(0.0, 60.0), r);
-    if (!set_route(ch)) return;
+    // The ego starts on the street itself, behind the van that follows the bicycle, all three
+    // at the bicycle's pace: the van hides the bicycle from the ego while it cannot pass
+    // (oncoming traffic, then the next intersection), the situation of the paper's figure. An
+    // approach through the previous intersection let the van and the bicycle get away while
+    // the ego waited there, and the ego never saw the van between it and the bicycle.
+    const double bike_station = 30.0 + r.uniform(0.0, 4.0);
+    const double van_station = bike_station - r.uniform(13.0, 15.0);
+    const double speed = r.uniform(4.0, 5.0);
+    Chain ch = chain_around(net_, lane.id, 4.0, 0.0, 200.0 + r.uniform(0.0, 60.0), r);
+    if (!set_route(ch, speed)) return;
     std::vector<int> from_site;
     bool on = false;
     for (int l : sc_.route.lanes) {
@@ -487,16 +495,16 @@ class Builder {
     }
     protect(route_until(lane.id));
     BicycleSpawn bike;
-    bike.at = {lane.id, 22.0};
-    bike.speed = 4.5;
-    bike.desired_speed = r.uniform(4.0, 5.0);
+    bike.at = {lane.id, bike_station};
+    bike.speed = speed;
+    bike.desired_speed = speed;
     bike.path = from_site;
     bike.event = true;
     sc_.events.push_back(w_.add_bicycle(bike));
-    keep_clear(net_.point_at(lane.id, 22.0), 12.0);
+    keep_clear(net_.point_at(lane.id, bike_station), 12.0);
     // The van between the ego and the bicycle: it hides the bicycle, sees it and the oncoming
     // traffic, and passes when it can.
-    add_supporter(forward_route(net_, lane.id, 8.0, 450.0, r, false, from_site), 0.0, van_params());
+    add_supporter(forward_route(net_, lane.id, van_station, 450.0, r, false, from_site), speed, van_params());
     // Oncoming traffic on the other lane.
     const auto& oncoming = oncoming_lanes(net_, lane);
     const int o = oncoming.front();
