@@ -10,5 +10,10 @@ s2d_add_library(s2d_runtime
     src/safetensors.cpp
     src/stages/sense_stage.cpp
     src/stats_report.cpp
+    src/v2x/channel_model.cpp
+    src/v2x/compact_map.cpp
+    src/v2x/latency_estimator.cpp
+    src/v2x/messages.cpp
+    src/v2x/validation.cpp
   PUBLIC_DEPS s2d_kernels
   PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)

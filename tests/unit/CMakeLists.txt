@@ -106,3 +106,14 @@ s2d_add_test(control_tests
   SOURCES runtime/control_test.cpp runtime/control_config_test.cpp
   LIBS s2d_sim_harness
   LABELS unit control)
+
+# V2X: message codecs, channel model (hand values), latency estimate, validation, lockstep link.
+s2d_add_test(v2x_unit_tests
+  SOURCES
+    v2x/channel_model_test.cpp
+    v2x/compact_map_test.cpp
+    v2x/latency_estimator_test.cpp
+    v2x/lockstep_link_test.cpp
+    v2x/validation_test.cpp
+  LIBS s2d_drivers
+  LABELS unit v2x)
