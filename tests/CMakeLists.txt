@@ -57,3 +57,6 @@ if(S2D_SANITIZE)
     ENVIRONMENT "ASAN_OPTIONS=abort_on_error=0")
 endif()
 add_subdirectory(bench)
+
+add_test(NAME v2x_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v2x/v2x_cli_test.sh $<TARGET_FILE_DIR:s2d>)
+set_tests_properties(v2x_cli PROPERTIES LABELS "unit;v2x;cli")

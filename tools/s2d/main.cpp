@@ -12,6 +12,7 @@
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
 #include "s2d/can_commands.hpp"
+#include "s2d/v2x_commands.hpp"
 
 namespace {
 
@@ -138,6 +139,7 @@ constexpr Command kCommands[] = {
     {"can", "encode", "encode steer/throttle/brake into frames, printed as candump -L", tools::can_encode},
     {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
     {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
+    {"v2x", "latency", "the paper's latency terms for one message (DSRC / C-V2X)", tools::v2x_latency},
 };
 
 void print_help() {
