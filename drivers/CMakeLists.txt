@@ -7,6 +7,7 @@ s2d_add_library(s2d_drivers
     src/can/safety_gate.cpp
     src/lidar/recorded_scans.cpp
     src/v2x/channel_emulator.cpp
+    src/v2x/dds_link.cpp
     src/v2x/lockstep_link.cpp
   PUBLIC_DEPS s2d_runtime)
 

@@ -117,3 +117,9 @@ s2d_add_test(v2x_unit_tests
     v2x/validation_test.cpp
   LIBS s2d_drivers
   LABELS unit v2x)
+
+# The Cyclone DDS link over loopback, in one process (label v2x; not unit: real sockets).
+s2d_add_test(v2x_dds_tests
+  SOURCES v2x/dds_link_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds)

@@ -1,0 +1,474 @@
+#include "s2d/drivers/v2x/dds_link.hpp"
+
+#include <dds/dds.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include "s2d_v2x.h"
+
+namespace s2d::drivers::v2x {
+
+using platform::Errc;
+using platform::InitError;
+using platform::Status;
+using runtime::v2x::Bsm;
+using runtime::v2x::FeatureMessage;
+
+static_assert(s2d_v2x_kMaxMapBytes == runtime::v2x::kMaxMapBytes);
+static_assert(s2d_v2x_kMaxFeatureCells == runtime::v2x::kMaxFeatureCells);
+static_assert(s2d_v2x_kMaxFeatureChannels == runtime::v2x::kMaxFeatureChannels);
+static_assert(s2d_v2x_kMaxFeatureValues == runtime::v2x::kMaxFeatureValues);
+
+namespace {
+
+constexpr const char* kBsmTopic = "s2d_v2x_bsm";
+constexpr const char* kFeatureTopic = "s2d_v2x_features";
+constexpr std::int32_t kMaxPeers = 32;
+
+std::string init_error(const char* what, dds_return_t rc) {
+  return std::string("v2x dds: ") + what + " failed: " + dds_strretcode(rc);
+}
+
+// Owns a dds_qos_t for the scope of entity creation.
+struct Qos {
+  Qos() : q(dds_create_qos()) {}
+  ~Qos() { dds_delete_qos(q); }
+  Qos(const Qos&) = delete;
+  Qos& operator=(const Qos&) = delete;
+  dds_qos_t* q;
+};
+
+// BSM: periodic state, 10 Hz. The newest replaces the previous, so best effort with one
+// sample per sender: a retransmission would arrive after the next BSM anyway.
+void bsm_qos(dds_qos_t* q) {
+  dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
+  dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+  dds_qset_resource_limits(q, kMaxPeers, kMaxPeers, 1);
+  dds_qset_deadline(q, DDS_MSECS(200));  // two missed BSMs: the neighbour is gone
+  dds_qset_lifespan(q, DDS_MSECS(200));
+  dds_qset_destination_order(q, DDS_DESTINATIONORDER_BY_RECEPTION_TIMESTAMP);
+}
+
+// Features: large, on request, one per (sender, requester) instance. Reliable so that one
+// lost fragment of ~9 does not lose the whole message on a good link, but with history
+// depth 1 so that a newer message replaces a retransmission still pending, and a zero
+// blocking time so that dds_write never waits (a full cache is a counted failure).
+void feature_qos(dds_qos_t* q) {
+  dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
+  dds_qset_durability(q, DDS_DURABILITY_VOLATILE);
+  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+  dds_qset_resource_limits(q, kMaxPeers, kMaxPeers, 1);
+  dds_qset_deadline(q, DDS_INFINITY);  // sent only when requested: no period to police
+  dds_qset_lifespan(q, DDS_MSECS(700));  // C-V2X bound 600 ms + a cycle; older is useless
+  dds_qset_destination_order(q, DDS_DESTINATIONORDER_BY_RECEPTION_TIMESTAMP);
+}
+
+void to_idl(const runtime::v2x::CompactMap& m, s2d_v2x_CompactMap& out) {
+  out.rows = m.rows;
+  out.cols = m.cols;
+  out.cell_m = m.cell_m;
+  out.encoding = static_cast<std::uint8_t>(m.encoding);
+  out.bytes._maximum = s2d_v2x_kMaxMapBytes;
+  out.bytes._length = std::min<std::uint32_t>(m.size, s2d_v2x_kMaxMapBytes);
+  out.bytes._buffer = const_cast<std::uint8_t*>(m.bytes.data());
+  out.bytes._release = false;
+}
+
+void point_into(runtime::v2x::CompactMap& m, s2d_v2x_CompactMap& idl) {
+  idl.bytes = {s2d_v2x_kMaxMapBytes, 0, m.bytes.data(), false};
+}
+
+// After a take: the scalar fields, and the sequence length (the bytes are already in place,
+// unless the deserialiser moved the buffer; then they are copied and the buffer freed).
+bool from_idl(s2d_v2x_CompactMap& idl, runtime::v2x::CompactMap& m) {
+  m.rows = idl.rows;
+  m.cols = idl.cols;
+  m.cell_m = idl.cell_m;
+  m.encoding = static_cast<runtime::v2x::MapEncoding>(idl.encoding);
+  m.size = std::min<std::uint32_t>(idl.bytes._length, s2d_v2x_kMaxMapBytes);
+  if (idl.bytes._buffer == m.bytes.data()) return false;
+  if (idl.bytes._buffer != nullptr) std::memcpy(m.bytes.data(), idl.bytes._buffer, m.size);
+  if (idl.bytes._release) dds_free(idl.bytes._buffer);
+  return true;
+}
+
+template <class T, class U>
+bool settle(T& seq, U* ours, std::size_t capacity, std::uint32_t& length) {
+  length = static_cast<std::uint32_t>(std::min<std::size_t>(seq._length, capacity));
+  if (seq._buffer == ours) return false;
+  if (seq._buffer != nullptr) std::memcpy(ours, seq._buffer, length * sizeof(U));
+  if (seq._release) dds_free(seq._buffer);
+  return true;
+}
+
+double distance(const runtime::v2x::Pose2D& a, const runtime::v2x::Pose2D& b) {
+  return std::hypot(a.x_m - b.x_m, a.y_m - b.y_m);
+}
+
+}  // namespace
+
+std::string cyclone_config_xml(const DdsTransportConfig& t, const std::string& extra) {
+  std::string xml = "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"" + t.interface +
+                    "\"/></Interfaces>";
+  xml += std::string("<AllowMulticast>") + (t.multicast ? "spdp" : "false") + "</AllowMulticast>";
+  xml += "<MaxMessageSize>" + std::to_string(t.max_message_bytes) + "B</MaxMessageSize>";
+  xml += "<FragmentSize>" + std::to_string(t.fragment_bytes) + "B</FragmentSize></General>";
+  xml += "<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>60</MaxAutoParticipantIndex>";
+  if (!t.multicast) xml += "<Peers><Peer Address=\"" + t.peer + "\"/></Peers>";
+  xml += "</Discovery><Internal><Watermarks><WhcHigh>" + std::to_string(t.whc_high_bytes) +
+         "B</WhcHigh></Watermarks><SocketReceiveBufferSize min=\"" + std::to_string(t.socket_receive_buffer_bytes) +
+         "B\"/></Internal>";
+  xml += extra + "</Domain></CycloneDDS>";
+  return xml;
+}
+
+struct DdsV2xLink::Impl {
+  Impl(const DdsLinkConfig& c, const platform::Clock& clk)
+      : config(c),
+        clock(clk),
+        channel(c.channel, c.seed ^ (0x9E3779B97F4A7C15ULL * (std::uint64_t{c.self_id} + 1))),
+        bsm_in(c.bsm_slots),
+        features_in(c.feature_slots),
+        scratch_features(std::make_unique<FeatureMessage>()) {}
+
+  ~Impl() {
+    if (participant > 0) (void)dds_delete(participant);
+    if (domain > 0) (void)dds_delete(domain);
+  }
+
+  platform::Expected<void, InitError> open();
+  Status drain_bsms() noexcept;
+  Status drain_features() noexcept;
+  bool take_bsm_into(Bsm& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept;
+  bool take_features_into(FeatureMessage& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept;
+  void remember_pose(std::uint32_t id, const runtime::v2x::Pose2D& pose) noexcept;
+  double distance_to(std::uint32_t id) const noexcept;
+
+  DdsLinkConfig config;
+  const platform::Clock& clock;
+  ChannelEmulator channel;
+  DelayLine<Bsm> bsm_in;
+  DelayLine<FeatureMessage> features_in;
+  std::unique_ptr<FeatureMessage> scratch_features;  // where a sample goes when every slot is full
+  Bsm scratch_bsm;
+  dds_entity_t domain = 0;
+  dds_entity_t participant = 0;
+  dds_entity_t bsm_writer = 0, bsm_reader = 0, feature_writer = 0, feature_reader = 0;
+  dds_entity_t waitset = 0;
+  DdsCounters counters;
+  bool has_own_pose = false;
+  runtime::v2x::Pose2D own_pose;
+  struct PeerPose {
+    std::uint32_t id = 0;
+    bool used = false;
+    runtime::v2x::Pose2D pose;
+  };
+  std::array<PeerPose, kMaxPeers> peers{};
+};
+
+platform::Expected<void, InitError> DdsV2xLink::Impl::open() {
+  const std::string xml = cyclone_config_xml(config.transport, config.security_xml);
+  domain = dds_create_domain(config.domain_id, xml.c_str());
+  // An existing domain in this process (two links in one test) keeps its configuration.
+  if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
+    return platform::unexpected(InitError{init_error("dds_create_domain", domain)});
+  }
+  if (domain < 0) domain = 0;
+  participant = dds_create_participant(config.domain_id, nullptr, nullptr);
+  if (participant < 0) return platform::unexpected(InitError{init_error("dds_create_participant", participant)});
+
+  Qos bsm, feat, part;
+  bsm_qos(bsm.q);
+  feature_qos(feat.q);
+  // Our own samples are not news to us.
+  dds_qset_ignorelocal(bsm.q, DDS_IGNORELOCAL_PARTICIPANT);
+  dds_qset_ignorelocal(feat.q, DDS_IGNORELOCAL_PARTICIPANT);
+  const char* partition = config.partition.c_str();
+  dds_qset_partition(part.q, 1, &partition);
+  const dds_entity_t bsm_topic = dds_create_topic(participant, &s2d_v2x_Bsm_desc, kBsmTopic, bsm.q, nullptr);
+  if (bsm_topic < 0) return platform::unexpected(InitError{init_error("dds_create_topic (BSM)", bsm_topic)});
+  const dds_entity_t feature_topic =
+      dds_create_topic(participant, &s2d_v2x_FeatureMessage_desc, kFeatureTopic, feat.q, nullptr);
+  if (feature_topic < 0) {
+    return platform::unexpected(InitError{init_error("dds_create_topic (features)", feature_topic)});
+  }
+  const dds_entity_t pub = dds_create_publisher(participant, part.q, nullptr);
+  if (pub < 0) return platform::unexpected(InitError{init_error("dds_create_publisher", pub)});
+  const dds_entity_t sub = dds_create_subscriber(participant, part.q, nullptr);
+  if (sub < 0) return platform::unexpected(InitError{init_error("dds_create_subscriber", sub)});
+  const std::pair<dds_entity_t*, dds_entity_t> entities[] = {
+      {&bsm_writer, dds_create_writer(pub, bsm_topic, bsm.q, nullptr)},
+      {&bsm_reader, dds_create_reader(sub, bsm_topic, bsm.q, nullptr)},
+      {&feature_writer, dds_create_writer(pub, feature_topic, feat.q, nullptr)},
+      {&feature_reader, dds_create_reader(sub, feature_topic, feat.q, nullptr)}};
+  for (const auto& [slot, entity] : entities) {
+    if (entity < 0) return platform::unexpected(InitError{init_error("dds_create_writer/reader", entity)});
+    *slot = entity;
+  }
+  waitset = dds_create_waitset(participant);
+  if (waitset < 0) return platform::unexpected(InitError{init_error("dds_create_waitset", waitset)});
+  for (dds_entity_t reader : {bsm_reader, feature_reader}) {
+    if (dds_return_t rc = dds_set_status_mask(reader, DDS_DATA_AVAILABLE_STATUS); rc != DDS_RETCODE_OK) {
+      return platform::unexpected(InitError{init_error("dds_set_status_mask", rc)});
+    }
+    if (dds_return_t rc = dds_waitset_attach(waitset, reader, reader); rc != DDS_RETCODE_OK) {
+      return platform::unexpected(InitError{init_error("dds_waitset_attach", rc)});
+    }
+  }
+  return {};
+}
+
+void DdsV2xLink::Impl::remember_pose(std::uint32_t id, const runtime::v2x::Pose2D& pose) noexcept {
+  PeerPose* free_slot = nullptr;
+  for (PeerPose& p : peers) {
+    if (p.used && p.id == id) {
+      p.pose = pose;
+      return;
+    }
+    if (!p.used && free_slot == nullptr) free_slot = &p;
+  }
+  if (free_slot != nullptr) *free_slot = {id, true, pose};
+}
+
+double DdsV2xLink::Impl::distance_to(std::uint32_t id) const noexcept {
+  if (!has_own_pose) return 1.0;
+  for (const PeerPose& p : peers) {
+    if (p.used && p.id == id) return distance(own_pose, p.pose);
+  }
+  return 1.0;
+}
+
+bool DdsV2xLink::Impl::take_bsm_into(Bsm& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept {
+  s2d_v2x_Bsm sample{};
+  point_into(slot.confidence, sample.confidence);
+  point_into(slot.request_map, sample.request_map);
+  void* buf[1] = {&sample};
+  rc = dds_take(bsm_reader, buf, &info, 1, 1);
+  if (rc <= 0) return false;
+  slot.sender = sample.sender;
+  slot.sequence = sample.seq;
+  slot.generation_ns = sample.generation_ns;
+  slot.pose = {sample.pose.x_m, sample.pose.y_m, sample.pose.yaw_rad, sample.pose.speed_mps};
+  slot.request_kind = static_cast<runtime::v2x::RequestKind>(sample.request_kind);
+  slot.waypoint_x_m = sample.waypoint_x_m;
+  slot.waypoint_y_m = sample.waypoint_y_m;
+  slot.focus_radius_m = sample.focus_radius_m;
+  const bool moved = from_idl(sample.confidence, slot.confidence) | from_idl(sample.request_map, slot.request_map);
+  counters.relocated_buffers += moved ? 1 : 0;
+  return true;
+}
+
+bool DdsV2xLink::Impl::take_features_into(FeatureMessage& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept {
+  s2d_v2x_FeatureMessage sample{};
+  sample.scales = {s2d_v2x_kMaxFeatureChannels, 0, slot.scales.data(), false};
+  sample.cell_indices = {s2d_v2x_kMaxFeatureCells, 0, slot.cell_indices.data(), false};
+  sample.values = {s2d_v2x_kMaxFeatureValues, 0, slot.values.data(), false};
+  void* buf[1] = {&sample};
+  rc = dds_take(feature_reader, buf, &info, 1, 1);
+  if (rc <= 0) return false;
+  slot.sender = sample.sender;
+  slot.requester = sample.requester;
+  slot.sequence = sample.seq;
+  slot.generation_ns = sample.generation_ns;
+  slot.predicted_for_ns = sample.predicted_for_ns;
+  slot.steps = sample.steps;
+  slot.grid_rows = sample.grid_rows;
+  slot.grid_cols = sample.grid_cols;
+  slot.quantisation = static_cast<runtime::v2x::Quantisation>(sample.quantisation);
+  std::uint32_t scales = 0, cells = 0, values = 0;
+  bool moved = settle(sample.scales, slot.scales.data(), slot.scales.size(), scales);
+  moved |= settle(sample.cell_indices, slot.cell_indices.data(), slot.cell_indices.size(), cells);
+  moved |= settle(sample.values, slot.values.data(), slot.values.size(), values);
+  counters.relocated_buffers += moved ? 1 : 0;
+  // Declared shape against what arrived: the validator sees a mismatch as a shape error.
+  slot.cell_count = cells;
+  slot.channels = sample.channels;
+  const bool consistent = scales == sample.channels && std::size_t{values} == std::size_t{cells} * sample.channels;
+  if (!consistent) slot.channels = 0;
+  return true;
+}
+
+Status DdsV2xLink::Impl::drain_bsms() noexcept {
+  for (;;) {
+    Bsm* slot = bsm_in.acquire();
+    Bsm& target = slot != nullptr ? *slot : scratch_bsm;
+    dds_sample_info_t info{};
+    dds_return_t rc = 0;
+    const bool got = take_bsm_into(target, info, rc);
+    if (!got || !info.valid_data) {
+      if (slot != nullptr) bsm_in.release(slot);
+      if (rc < 0) {
+        ++counters.take_failures;
+        return {Errc::kIoError, "dds_take (BSM) failed"};
+      }
+      if (!got) return Status::ok();
+      ++counters.invalid_samples;
+      continue;
+    }
+    if (slot == nullptr) {
+      ++counters.overflows;
+      continue;
+    }
+    remember_pose(slot->sender, slot->pose);
+    bsm_in.commit(slot, clock.now());  // BSM latency is negligible (Section III-A, footnote)
+  }
+}
+
+Status DdsV2xLink::Impl::drain_features() noexcept {
+  for (;;) {
+    FeatureMessage* slot = features_in.acquire();
+    FeatureMessage& target = slot != nullptr ? *slot : *scratch_features;
+    dds_sample_info_t info{};
+    dds_return_t rc = 0;
+    const bool got = take_features_into(target, info, rc);
+    if (!got || !info.valid_data) {
+      if (slot != nullptr) features_in.release(slot);
+      if (rc < 0) {
+        ++counters.take_failures;
+        return {Errc::kIoError, "dds_take (features) failed"};
+      }
+      if (!got) return Status::ok();
+      ++counters.invalid_samples;
+      continue;
+    }
+    if (slot == nullptr) {
+      ++counters.overflows;
+      continue;
+    }
+    if (slot->requester != config.self_id) {  // the topic carries every pair's features
+      features_in.release(slot);
+      continue;
+    }
+    platform::Duration delay{};
+    if (config.emulate_channel) {
+      const MessageFate fate = channel.feature_fate(runtime::v2x::wire_bytes(*slot), distance_to(slot->sender));
+      if (!fate.deliver) {
+        ++counters.features_dropped;
+        features_in.release(slot);
+        continue;
+      }
+      if (fate.replace_with_noise) {
+        channel.apply_noise(*slot);
+        ++counters.features_noised;
+      }
+      delay = fate.delay;
+    }
+    features_in.commit(slot, clock.now() + delay);
+  }
+}
+
+DdsV2xLink::DdsV2xLink(std::unique_ptr<Impl> impl) noexcept : impl_(std::move(impl)) {}
+DdsV2xLink::~DdsV2xLink() = default;
+
+platform::Expected<std::unique_ptr<DdsV2xLink>, InitError> DdsV2xLink::create(const DdsLinkConfig& config,
+                                                                               const platform::Clock& clock) {
+  auto impl = std::make_unique<Impl>(config, clock);
+  if (auto opened = impl->open(); !opened) return platform::unexpected(opened.error());
+  return std::unique_ptr<DdsV2xLink>(new DdsV2xLink(std::move(impl)));
+}
+
+Status DdsV2xLink::publish_bsm(const Bsm& bsm) noexcept {
+  s2d_v2x_Bsm s{};
+  s.sender = bsm.sender;
+  s.seq = bsm.sequence;
+  s.generation_ns = bsm.generation_ns;
+  s.pose = {bsm.pose.x_m, bsm.pose.y_m, bsm.pose.yaw_rad, bsm.pose.speed_mps};
+  to_idl(bsm.confidence, s.confidence);
+  s.request_kind = static_cast<std::uint8_t>(bsm.request_kind);
+  s.waypoint_x_m = bsm.waypoint_x_m;
+  s.waypoint_y_m = bsm.waypoint_y_m;
+  s.focus_radius_m = bsm.focus_radius_m;
+  to_idl(bsm.request_map, s.request_map);
+  impl_->has_own_pose = true;
+  impl_->own_pose = bsm.pose;
+  const dds_return_t rc = dds_write(impl_->bsm_writer, &s);
+  if (rc != DDS_RETCODE_OK) {
+    ++impl_->counters.write_failures;
+    return {rc == DDS_RETCODE_TIMEOUT ? Errc::kCapacityExceeded : Errc::kUnavailable, "dds_write (BSM) failed"};
+  }
+  ++impl_->counters.bsm_sent;
+  return Status::ok();
+}
+
+Status DdsV2xLink::publish_features(const FeatureMessage& m) noexcept {
+  if (m.channels > runtime::v2x::kMaxFeatureChannels || m.cell_count > runtime::v2x::kMaxFeatureCells) {
+    return {Errc::kInvalidArgument, "feature message beyond the IDL bounds"};
+  }
+  s2d_v2x_FeatureMessage s{};
+  s.sender = m.sender;
+  s.requester = m.requester;
+  s.seq = m.sequence;
+  s.generation_ns = m.generation_ns;
+  s.predicted_for_ns = m.predicted_for_ns;
+  s.steps = m.steps;
+  s.grid_rows = m.grid_rows;
+  s.grid_cols = m.grid_cols;
+  s.channels = m.channels;
+  s.quantisation = static_cast<std::uint8_t>(m.quantisation);
+  s.scales = {s2d_v2x_kMaxFeatureChannels, m.channels, const_cast<float*>(m.scales.data()), false};
+  s.cell_indices = {s2d_v2x_kMaxFeatureCells, m.cell_count, const_cast<std::uint32_t*>(m.cell_indices.data()), false};
+  s.values = {s2d_v2x_kMaxFeatureValues, static_cast<std::uint32_t>(m.value_count()),
+              const_cast<std::int8_t*>(m.values.data()), false};
+  const dds_return_t rc = dds_write(impl_->feature_writer, &s);
+  if (rc != DDS_RETCODE_OK) {
+    ++impl_->counters.write_failures;
+    return {rc == DDS_RETCODE_TIMEOUT ? Errc::kCapacityExceeded : Errc::kUnavailable, "dds_write (features) failed"};
+  }
+  ++impl_->counters.features_sent;
+  return Status::ok();
+}
+
+Status DdsV2xLink::poll_bsm(Bsm& out, platform::TimePoint& arrival) noexcept {
+  const Status drained = impl_->drain_bsms();
+  Bsm* due = impl_->bsm_in.take_due(impl_->clock.now(), arrival);
+  if (due == nullptr) return drained.is_ok() ? Status{Errc::kUnavailable, "no BSM due"} : drained;
+  runtime::v2x::copy_message(*due, out);
+  impl_->bsm_in.release(due);
+  ++impl_->counters.bsm_received;
+  return Status::ok();
+}
+
+Status DdsV2xLink::poll_features(FeatureMessage& out, platform::TimePoint& arrival) noexcept {
+  const Status drained = impl_->drain_features();
+  FeatureMessage* due = impl_->features_in.take_due(impl_->clock.now(), arrival);
+  if (due == nullptr) return drained.is_ok() ? Status{Errc::kUnavailable, "no feature message due"} : drained;
+  runtime::v2x::copy_message(*due, out);
+  impl_->features_in.release(due);
+  ++impl_->counters.features_received;
+  return Status::ok();
+}
+
+bool DdsV2xLink::wait_for_peers(std::uint32_t n, platform::Duration timeout) noexcept {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const dds_entity_t writers[] = {impl_->bsm_writer, impl_->feature_writer};
+  const dds_entity_t readers[] = {impl_->bsm_reader, impl_->feature_reader};
+  while (std::chrono::steady_clock::now() < deadline) {
+    bool all = true;
+    for (dds_entity_t w : writers) {
+      dds_publication_matched_status_t st{};
+      all = all && dds_get_publication_matched_status(w, &st) == DDS_RETCODE_OK && st.current_count >= n;
+    }
+    for (dds_entity_t r : readers) {
+      dds_subscription_matched_status_t st{};
+      all = all && dds_get_subscription_matched_status(r, &st) == DDS_RETCODE_OK && st.current_count >= n;
+    }
+    if (all) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+void DdsV2xLink::wait_for_data(platform::Duration timeout) noexcept {
+  // The result only says whether something triggered; the caller polls either way.
+  (void)dds_waitset_wait(impl_->waitset, nullptr, 0, timeout.count());
+}
+
+const DdsCounters& DdsV2xLink::counters() const noexcept { return impl_->counters; }
+
+}  // namespace s2d::drivers::v2x
