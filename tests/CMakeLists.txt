@@ -60,3 +60,6 @@ add_subdirectory(bench)
 
 add_test(NAME v2x_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v2x/v2x_cli_test.sh $<TARGET_FILE_DIR:s2d>)
 set_tests_properties(v2x_cli PROPERTIES LABELS "unit;v2x;cli")
+
+add_test(NAME v2x_loopback_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v2x/v2x_loopback_test.sh $<TARGET_FILE_DIR:s2d>)
+set_tests_properties(v2x_loopback_cli PROPERTIES LABELS "v2x;cli;dds")

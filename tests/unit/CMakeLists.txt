@@ -123,3 +123,12 @@ s2d_add_test(v2x_dds_tests
   SOURCES v2x/dds_link_test.cpp
   LIBS s2d_drivers
   LABELS v2x dds)
+
+# Two processes over real DDS (this test and `s2d v2x loopback-peer`) through the channel
+# emulator, content checked.
+s2d_add_test(v2x_two_process_tests
+  SOURCES v2x/two_process_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds)
+target_compile_definitions(v2x_two_process_tests PRIVATE S2D_TOOL_PATH="$<TARGET_FILE:s2d>")
+add_dependencies(v2x_two_process_tests s2d)

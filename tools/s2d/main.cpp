@@ -140,6 +140,8 @@ constexpr Command kCommands[] = {
     {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
     {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
     {"v2x", "latency", "the paper's latency terms for one message (DSRC / C-V2X)", tools::v2x_latency},
+    {"v2x", "loopback", "two processes over DDS on loopback: latency, loss, throughput", tools::v2x_loopback},
+    {"v2x", "loopback-peer", "(started by loopback) the echoing process", tools::v2x_loopback_peer},
 };
 
 void print_help() {
