@@ -8,6 +8,7 @@ s2d_add_library(s2d_drivers
     src/lidar/recorded_scans.cpp
     src/v2x/channel_emulator.cpp
     src/v2x/dds_link.cpp
+    src/v2x/idl_mapping.cpp
     src/v2x/lockstep_link.cpp
   PUBLIC_DEPS s2d_runtime)
 

@@ -63,3 +63,12 @@ set_tests_properties(v2x_cli PROPERTIES LABELS "unit;v2x;cli")
 
 add_test(NAME v2x_loopback_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/v2x/v2x_loopback_test.sh $<TARGET_FILE_DIR:s2d>)
 set_tests_properties(v2x_loopback_cli PROPERTIES LABELS "v2x;cli;dds")
+
+# libFuzzer over the V2X receive path (clang-14, a build of its own under build/<preset>/fuzz),
+# 20 s per target over the corpus kept in tests/fuzz/corpus.
+find_program(S2D_CLANGXX_14 clang++-14)
+if(S2D_CLANGXX_14 AND NOT S2D_SANITIZE)
+  add_test(NAME v2x_fuzz COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzz.sh ${PROJECT_SOURCE_DIR}
+                                 ${CMAKE_BINARY_DIR}/fuzz 20)
+  set_tests_properties(v2x_fuzz PROPERTIES LABELS "fuzz;v2x" TIMEOUT 300)
+endif()

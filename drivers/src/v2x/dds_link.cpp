@@ -9,6 +9,7 @@
 #include <string>
 #include <thread>
 
+#include "idl_mapping.hpp"
 #include "s2d_v2x.h"
 
 namespace s2d::drivers::v2x {
@@ -18,11 +19,6 @@ using platform::InitError;
 using platform::Status;
 using runtime::v2x::Bsm;
 using runtime::v2x::FeatureMessage;
-
-static_assert(s2d_v2x_kMaxMapBytes == runtime::v2x::kMaxMapBytes);
-static_assert(s2d_v2x_kMaxFeatureCells == runtime::v2x::kMaxFeatureCells);
-static_assert(s2d_v2x_kMaxFeatureChannels == runtime::v2x::kMaxFeatureChannels);
-static_assert(s2d_v2x_kMaxFeatureValues == runtime::v2x::kMaxFeatureValues);
 
 namespace {
 
@@ -67,44 +63,6 @@ void feature_qos(dds_qos_t* q) {
   dds_qset_deadline(q, DDS_INFINITY);  // sent only when requested: no period to police
   dds_qset_lifespan(q, DDS_MSECS(700));  // C-V2X bound 600 ms + a cycle; older is useless
   dds_qset_destination_order(q, DDS_DESTINATIONORDER_BY_RECEPTION_TIMESTAMP);
-}
-
-void to_idl(const runtime::v2x::CompactMap& m, s2d_v2x_CompactMap& out) {
-  out.rows = m.rows;
-  out.cols = m.cols;
-  out.cell_m = m.cell_m;
-  out.encoding = static_cast<std::uint8_t>(m.encoding);
-  out.bytes._maximum = s2d_v2x_kMaxMapBytes;
-  out.bytes._length = std::min<std::uint32_t>(m.size, s2d_v2x_kMaxMapBytes);
-  out.bytes._buffer = const_cast<std::uint8_t*>(m.bytes.data());
-  out.bytes._release = false;
-}
-
-void point_into(runtime::v2x::CompactMap& m, s2d_v2x_CompactMap& idl) {
-  idl.bytes = {s2d_v2x_kMaxMapBytes, 0, m.bytes.data(), false};
-}
-
-// After a take: the scalar fields, and the sequence length (the bytes are already in place,
-// unless the deserialiser moved the buffer; then they are copied and the buffer freed).
-bool from_idl(s2d_v2x_CompactMap& idl, runtime::v2x::CompactMap& m) {
-  m.rows = idl.rows;
-  m.cols = idl.cols;
-  m.cell_m = idl.cell_m;
-  m.encoding = static_cast<runtime::v2x::MapEncoding>(idl.encoding);
-  m.size = std::min<std::uint32_t>(idl.bytes._length, s2d_v2x_kMaxMapBytes);
-  if (idl.bytes._buffer == m.bytes.data()) return false;
-  if (idl.bytes._buffer != nullptr) std::memcpy(m.bytes.data(), idl.bytes._buffer, m.size);
-  if (idl.bytes._release) dds_free(idl.bytes._buffer);
-  return true;
-}
-
-template <class T, class U>
-bool settle(T& seq, U* ours, std::size_t capacity, std::uint32_t& length) {
-  length = static_cast<std::uint32_t>(std::min<std::size_t>(seq._length, capacity));
-  if (seq._buffer == ours) return false;
-  if (seq._buffer != nullptr) std::memcpy(ours, seq._buffer, length * sizeof(U));
-  if (seq._release) dds_free(seq._buffer);
-  return true;
 }
 
 double distance(const runtime::v2x::Pose2D& a, const runtime::v2x::Pose2D& b) {
@@ -245,52 +203,22 @@ double DdsV2xLink::Impl::distance_to(std::uint32_t id) const noexcept {
 }
 
 bool DdsV2xLink::Impl::take_bsm_into(Bsm& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept {
-  s2d_v2x_Bsm sample{};
-  point_into(slot.confidence, sample.confidence);
-  point_into(slot.request_map, sample.request_map);
+  s2d_v2x_Bsm sample;
+  idl::prepare(slot, sample);
   void* buf[1] = {&sample};
   rc = dds_take(bsm_reader, buf, &info, 1, 1);
   if (rc <= 0) return false;
-  slot.sender = sample.sender;
-  slot.sequence = sample.seq;
-  slot.generation_ns = sample.generation_ns;
-  slot.pose = {sample.pose.x_m, sample.pose.y_m, sample.pose.yaw_rad, sample.pose.speed_mps};
-  slot.request_kind = static_cast<runtime::v2x::RequestKind>(sample.request_kind);
-  slot.waypoint_x_m = sample.waypoint_x_m;
-  slot.waypoint_y_m = sample.waypoint_y_m;
-  slot.focus_radius_m = sample.focus_radius_m;
-  const bool moved = from_idl(sample.confidence, slot.confidence) | from_idl(sample.request_map, slot.request_map);
-  counters.relocated_buffers += moved ? 1 : 0;
+  counters.relocated_buffers += idl::finish(sample, slot) ? 1U : 0U;
   return true;
 }
 
 bool DdsV2xLink::Impl::take_features_into(FeatureMessage& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept {
-  s2d_v2x_FeatureMessage sample{};
-  sample.scales = {s2d_v2x_kMaxFeatureChannels, 0, slot.scales.data(), false};
-  sample.cell_indices = {s2d_v2x_kMaxFeatureCells, 0, slot.cell_indices.data(), false};
-  sample.values = {s2d_v2x_kMaxFeatureValues, 0, slot.values.data(), false};
+  s2d_v2x_FeatureMessage sample;
+  idl::prepare(slot, sample);
   void* buf[1] = {&sample};
   rc = dds_take(feature_reader, buf, &info, 1, 1);
   if (rc <= 0) return false;
-  slot.sender = sample.sender;
-  slot.requester = sample.requester;
-  slot.sequence = sample.seq;
-  slot.generation_ns = sample.generation_ns;
-  slot.predicted_for_ns = sample.predicted_for_ns;
-  slot.steps = sample.steps;
-  slot.grid_rows = sample.grid_rows;
-  slot.grid_cols = sample.grid_cols;
-  slot.quantisation = static_cast<runtime::v2x::Quantisation>(sample.quantisation);
-  std::uint32_t scales = 0, cells = 0, values = 0;
-  bool moved = settle(sample.scales, slot.scales.data(), slot.scales.size(), scales);
-  moved |= settle(sample.cell_indices, slot.cell_indices.data(), slot.cell_indices.size(), cells);
-  moved |= settle(sample.values, slot.values.data(), slot.values.size(), values);
-  counters.relocated_buffers += moved ? 1 : 0;
-  // Declared shape against what arrived: the validator sees a mismatch as a shape error.
-  slot.cell_count = cells;
-  slot.channels = sample.channels;
-  const bool consistent = scales == sample.channels && std::size_t{values} == std::size_t{cells} * sample.channels;
-  if (!consistent) slot.channels = 0;
+  counters.relocated_buffers += idl::finish(sample, slot) ? 1U : 0U;
   return true;
 }
 
@@ -374,17 +302,8 @@ platform::Expected<std::unique_ptr<DdsV2xLink>, InitError> DdsV2xLink::create(co
 }
 
 Status DdsV2xLink::publish_bsm(const Bsm& bsm) noexcept {
-  s2d_v2x_Bsm s{};
-  s.sender = bsm.sender;
-  s.seq = bsm.sequence;
-  s.generation_ns = bsm.generation_ns;
-  s.pose = {bsm.pose.x_m, bsm.pose.y_m, bsm.pose.yaw_rad, bsm.pose.speed_mps};
-  to_idl(bsm.confidence, s.confidence);
-  s.request_kind = static_cast<std::uint8_t>(bsm.request_kind);
-  s.waypoint_x_m = bsm.waypoint_x_m;
-  s.waypoint_y_m = bsm.waypoint_y_m;
-  s.focus_radius_m = bsm.focus_radius_m;
-  to_idl(bsm.request_map, s.request_map);
+  s2d_v2x_Bsm s;
+  idl::to_idl(bsm, s);
   impl_->has_own_pose = true;
   impl_->own_pose = bsm.pose;
   const dds_return_t rc = dds_write(impl_->bsm_writer, &s);
@@ -400,21 +319,8 @@ Status DdsV2xLink::publish_features(const FeatureMessage& m) noexcept {
   if (m.channels > runtime::v2x::kMaxFeatureChannels || m.cell_count > runtime::v2x::kMaxFeatureCells) {
     return {Errc::kInvalidArgument, "feature message beyond the IDL bounds"};
   }
-  s2d_v2x_FeatureMessage s{};
-  s.sender = m.sender;
-  s.requester = m.requester;
-  s.seq = m.sequence;
-  s.generation_ns = m.generation_ns;
-  s.predicted_for_ns = m.predicted_for_ns;
-  s.steps = m.steps;
-  s.grid_rows = m.grid_rows;
-  s.grid_cols = m.grid_cols;
-  s.channels = m.channels;
-  s.quantisation = static_cast<std::uint8_t>(m.quantisation);
-  s.scales = {s2d_v2x_kMaxFeatureChannels, m.channels, const_cast<float*>(m.scales.data()), false};
-  s.cell_indices = {s2d_v2x_kMaxFeatureCells, m.cell_count, const_cast<std::uint32_t*>(m.cell_indices.data()), false};
-  s.values = {s2d_v2x_kMaxFeatureValues, static_cast<std::uint32_t>(m.value_count()),
-              const_cast<std::int8_t*>(m.values.data()), false};
+  s2d_v2x_FeatureMessage s;
+  idl::to_idl(m, s);
   const dds_return_t rc = dds_write(impl_->feature_writer, &s);
   if (rc != DDS_RETCODE_OK) {
     ++impl_->counters.write_failures;
