@@ -23,3 +23,10 @@ add_library(s2d_v2x_types STATIC)
 target_link_libraries(s2d_v2x_types PRIVATE s2d_v2x_idl PUBLIC CycloneDDS::ddsc)
 target_include_directories(s2d_v2x_types PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(s2d_drivers PRIVATE s2d_v2x_types)
+
+# The DDS Security plugins of Debian's Cyclone live outside the loader's path
+# (/usr/lib/<triplet>/libddsc0debian/): the link names them by full path.
+target_compile_definitions(s2d_drivers PRIVATE
+  S2D_DDS_SECURITY_AUTH="$<TARGET_FILE:CycloneDDS::dds_security_auth>"
+  S2D_DDS_SECURITY_CRYPTO="$<TARGET_FILE:CycloneDDS::dds_security_crypto>"
+  S2D_DDS_SECURITY_AC="$<TARGET_FILE:CycloneDDS::dds_security_ac>")

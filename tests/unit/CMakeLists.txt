@@ -132,3 +132,14 @@ s2d_add_test(v2x_two_process_tests
   LABELS v2x dds)
 target_compile_definitions(v2x_two_process_tests PRIVATE S2D_TOOL_PATH="$<TARGET_FILE:s2d>")
 add_dependencies(v2x_two_process_tests s2d)
+
+# DDS Security: credentialed agents talk; an attacker with its own CA, or without security,
+# neither reads features nor gets a BSM accepted (processes: this test and secure_peer).
+add_executable(v2x_secure_peer v2x/secure_peer.cpp)
+target_link_libraries(v2x_secure_peer PRIVATE s2d_drivers s2d_warnings)
+s2d_add_test(v2x_security_tests
+  SOURCES v2x/security_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds security)
+target_compile_definitions(v2x_security_tests PRIVATE S2D_SECURE_PEER="$<TARGET_FILE:v2x_secure_peer>")
+add_dependencies(v2x_security_tests v2x_secure_peer)

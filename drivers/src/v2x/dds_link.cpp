@@ -86,6 +86,22 @@ std::string cyclone_config_xml(const DdsTransportConfig& t, const std::string& e
   return xml;
 }
 
+std::string security_config_xml(const SecurityFiles& f) {
+  auto library = [](const char* path, const char* init, const char* fini) {
+    return std::string("<Library path=\"") + path + "\" initFunction=\"" + init + "\" finalizeFunction=\"" + fini + "\"/>";
+  };
+  auto file = [](const std::string& path) { return "file:" + path; };
+  return "<Security><Authentication>" +
+         library(S2D_DDS_SECURITY_AUTH, "init_authentication", "finalize_authentication") +
+         "<IdentityCA>" + file(f.identity_ca) + "</IdentityCA><IdentityCertificate>" + file(f.identity_certificate) +
+         "</IdentityCertificate><PrivateKey>" + file(f.private_key) + "</PrivateKey></Authentication>" +
+         "<Cryptographic>" + library(S2D_DDS_SECURITY_CRYPTO, "init_crypto", "finalize_crypto") +
+         "</Cryptographic><AccessControl>" +
+         library(S2D_DDS_SECURITY_AC, "init_access_control", "finalize_access_control") + "<PermissionsCA>" +
+         file(f.permissions_ca) + "</PermissionsCA><Governance>" + file(f.governance) +
+         "</Governance><Permissions>" + file(f.permissions) + "</Permissions></AccessControl></Security>";
+}
+
 struct DdsV2xLink::Impl {
   Impl(const DdsLinkConfig& c, const platform::Clock& clk)
       : config(c),

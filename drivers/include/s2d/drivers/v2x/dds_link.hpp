@@ -47,6 +47,20 @@ struct DdsTransportConfig {
 // (e.g. a <Security> block).
 [[nodiscard]] std::string cyclone_config_xml(const DdsTransportConfig& transport, const std::string& extra = {});
 
+// DDS Security (Cyclone's builtin authentication, access-control and cryptography plugins):
+// the files of one agent, as made by tools/v2x/make_test_certs.sh.
+struct SecurityFiles {
+  std::string identity_ca;           // PEM
+  std::string identity_certificate;  // PEM, signed by identity_ca
+  std::string private_key;           // PEM
+  std::string permissions_ca;        // PEM
+  std::string governance;            // S/MIME signed by permissions_ca
+  std::string permissions;           // S/MIME signed by permissions_ca
+};
+
+// The <Security> element for DdsLinkConfig::security_xml; plugins from Debian's Cyclone.
+[[nodiscard]] std::string security_config_xml(const SecurityFiles& files);
+
 struct DdsLinkConfig {
   std::uint32_t self_id = 0;
   std::uint32_t domain_id = 0;
