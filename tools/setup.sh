@@ -16,6 +16,9 @@ packages=(
   # CAN: the independent decoder of the codec test (python-can reads candump logs, canmatrix
   # the DBC) and the safety gate's line-coverage check
   python3-can python3-canmatrix gcovr
+  # V2X: idlc and ddsperf (cyclonedds-tools, above), test credentials for DDS Security, and
+  # libFuzzer (Debian's clang-14 with its compiler-rt) for the wire-path fuzzers
+  openssl clang-14 libclang-rt-14-dev
   # the AArch64 cross build of platform/ and kernels/ and its tests under emulation
   g++-aarch64-linux-gnu qemu-user-static libhwy-dev:arm64 libgtest-dev:arm64 libgmock-dev:arm64
 )
