@@ -5,7 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstring>
+#include <map>
+#include <mutex>
 #include <string>
 #include <thread>
 
@@ -65,6 +66,49 @@ void feature_qos(dds_qos_t* q) {
   dds_qset_destination_order(q, DDS_DESTINATIONORDER_BY_RECEPTION_TIMESTAMP);
 }
 
+// Cyclone allows one configuration per domain and process, and deleting a domain deletes
+// every participant in it: links of one process on one domain share it, and the last one
+// out deletes it. Init and teardown only (a mutex is fine here).
+class DomainRegistry {
+ public:
+  static dds_return_t acquire(std::uint32_t id, const std::string& xml) {
+    std::lock_guard<std::mutex> lock(mutex());
+    auto& entry = domains()[id];
+    if (entry.refs == 0) {
+      const dds_entity_t d = dds_create_domain(id, xml.c_str());
+      // Already there but not ours (made implicitly, from CYCLONEDDS_URI): use it, never delete it.
+      if (d < 0 && d != DDS_RETCODE_PRECONDITION_NOT_MET) {
+        domains().erase(id);
+        return d;
+      }
+      entry.handle = d < 0 ? 0 : d;
+    }
+    ++entry.refs;
+    return DDS_RETCODE_OK;
+  }
+  static void release(std::uint32_t id) {
+    std::lock_guard<std::mutex> lock(mutex());
+    auto it = domains().find(id);
+    if (it == domains().end() || --it->second.refs > 0) return;
+    if (it->second.handle > 0) (void)dds_delete(it->second.handle);
+    domains().erase(it);
+  }
+
+ private:
+  struct Entry {
+    dds_entity_t handle = 0;
+    int refs = 0;
+  };
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  static std::map<std::uint32_t, Entry>& domains() {
+    static std::map<std::uint32_t, Entry> d;
+    return d;
+  }
+};
+
 double distance(const runtime::v2x::Pose2D& a, const runtime::v2x::Pose2D& b) {
   return std::hypot(a.x_m - b.x_m, a.y_m - b.y_m);
 }
@@ -113,7 +157,7 @@ struct DdsV2xLink::Impl {
 
   ~Impl() {
     if (participant > 0) (void)dds_delete(participant);
-    if (domain > 0) (void)dds_delete(domain);
+    if (has_domain) DomainRegistry::release(config.domain_id);
   }
 
   platform::Expected<void, InitError> open();
@@ -131,7 +175,7 @@ struct DdsV2xLink::Impl {
   DelayLine<FeatureMessage> features_in;
   std::unique_ptr<FeatureMessage> scratch_features;  // where a sample goes when every slot is full
   Bsm scratch_bsm;
-  dds_entity_t domain = 0;
+  bool has_domain = false;
   dds_entity_t participant = 0;
   dds_entity_t bsm_writer = 0, bsm_reader = 0, feature_writer = 0, feature_reader = 0;
   dds_entity_t waitset = 0;
@@ -148,12 +192,11 @@ struct DdsV2xLink::Impl {
 
 platform::Expected<void, InitError> DdsV2xLink::Impl::open() {
   const std::string xml = cyclone_config_xml(config.transport, config.security_xml);
-  domain = dds_create_domain(config.domain_id, xml.c_str());
-  // An existing domain in this process (two links in one test) keeps its configuration.
-  if (domain < 0 && domain != DDS_RETCODE_PRECONDITION_NOT_MET) {
-    return platform::unexpected(InitError{init_error("dds_create_domain", domain)});
+  // A second link on the same domain in this process shares the first one's configuration.
+  if (dds_return_t rc = DomainRegistry::acquire(config.domain_id, xml); rc != DDS_RETCODE_OK) {
+    return platform::unexpected(InitError{init_error("dds_create_domain", rc)});
   }
-  if (domain < 0) domain = 0;
+  has_domain = true;
   participant = dds_create_participant(config.domain_id, nullptr, nullptr);
   if (participant < 0) return platform::unexpected(InitError{init_error("dds_create_participant", participant)});
 

@@ -88,6 +88,20 @@ TEST(DdsLink, BsmAndLargeFeaturesCrossWithContentIntact) {
   EXPECT_FALSE(p.a->poll_features(*rx, arrival).is_ok());
 }
 
+TEST(DdsLink, LinksSharingADomainOutliveEachOther) {
+  Pair p("shared");
+  ASSERT_TRUE(p.ok);
+  p.a.reset();  // created the domain; b must keep working
+  auto c = DdsV2xLink::create(config(1, "shared"), p.clock);
+  ASSERT_TRUE(c) << c.error().message;
+  ASSERT_TRUE((*c)->wait_for_peers(1, std::chrono::seconds(10)));
+  ASSERT_TRUE(p.b->publish_bsm(test::make_bsm(2, 1, 5)).is_ok());
+  runtime::v2x::Bsm got;
+  platform::TimePoint arrival{};
+  EXPECT_TRUE(poll_until([&] { return (*c)->poll_bsm(got, arrival).is_ok(); }, milliseconds(3000)));
+  EXPECT_EQ(got.sender, 2U);
+}
+
 TEST(DdsLink, ReceiveSideEmulatorHoldsUntilArrival) {
   runtime::v2x::ChannelParams ch;
   ch.model = runtime::v2x::LinkModel::kCv2x;
