@@ -48,7 +48,18 @@ a=$("$s2d" v2x latency --bytes 10000 --noise-dbm -100 --json - | python3 -c 'imp
 b=$("$s2d" v2x latency --bytes 10000 --noise-dbm -100 --neighbours 4 --json - | python3 -c 'import json,sys; print(json.load(sys.stdin)["propagation_ms"])')
 python3 -c "import sys; assert abs($b / $a - 4) < 1e-4" || fail "sharing: $a vs $b"
 
+# Measured stage times replace the draws and are not emulated again.
+"$s2d" v2x latency --bytes 1000 --model cv2x --cv2x-latency-ms 200 --measured-extraction-ms 30 \
+  --measured-decision-ms 12 --json - >"$work/meas.json" || fail "measured run failed"
+python3 - "$work/meas.json" <<'PY' || fail "measured JSON"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["stage_times"] == "measured" and j["extraction_ms"] == 30 and j["decision_ms"] == 12
+assert abs(j["emulated_delay_ms"] - max(0, j["overall_ms"] - 42)) < 1e-4, j
+PY
+
 expect_usage v2x latency
+expect_usage v2x latency --bytes 100 --measured-extraction-ms 30
 expect_usage v2x latency --bytes 100 --model lte
 expect_usage v2x latency --bytes 100 --bandwidth-mhz nan
 expect_usage v2x latency --bytes 100 --cv2x-latency-ms 700

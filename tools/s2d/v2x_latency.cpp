@@ -52,7 +52,7 @@ int check_numbers(const char* program, const NumberOption* options, std::size_t 
 void write_json(std::FILE* out, const ChannelParams& p, std::size_t bytes, double distance, const LatencyTerms& t,
                 bool mean) {
   std::fprintf(out,
-               "{\"model\": \"%s\", \"values\": \"%s\", \"bytes\": %zu, \"distance_m\": %.6g, "
+               "{\"model\": \"%s\", \"values\": \"%s\", \"stage_times\": \"%s\", \"bytes\": %zu, \"distance_m\": %.6g, "
                "\"bandwidth_mhz\": %.6g, \"neighbours\": %u, \"bandwidth_per_agent_mhz\": %.6g,\n"
                " \"path_loss_db\": %.6f, \"noise_dbm\": %.6f, \"snr_db\": %.6f, \"spectral_efficiency\": %.6f,\n"
                " \"propagation_ms\": %.6f, \"network_ms\": %.6f, \"transmission_ms\": %.6f,\n"
@@ -60,7 +60,8 @@ void write_json(std::FILE* out, const ChannelParams& p, std::size_t bytes, doubl
                "\"jitter_ms\": %.6f,\n"
                " \"overall_ms\": %.6f, \"emulated_delay_ms\": %.6f, \"steps\": %u, \"slot_byte_budget\": %zu, "
                "\"fits_budget\": %s}\n",
-               link_model_name(p.model), mean ? "mean" : "sampled", bytes, distance, p.bandwidth_mhz, p.neighbours,
+               link_model_name(p.model), mean ? "mean" : "sampled",
+               p.stage_times == StageTimes::kMeasured ? "measured" : "paper", bytes, distance, p.bandwidth_mhz, p.neighbours,
                t.bandwidth_per_agent_mhz, t.path_loss_db, t.noise_dbm, t.snr_db, t.spectral_efficiency,
                t.propagation_ms, t.network_ms, t.transmission_ms, t.extraction_ms, t.asynchrony_ms, t.decision_ms,
                t.queueing_ms, t.jitter_ms, t.overall_ms, platform::to_ms(emulated_delay(t, p)),
@@ -90,7 +91,7 @@ void write_table(std::FILE* out, const ChannelParams& p, std::size_t bytes, cons
 int v2x_latency(int argc, const char* const* argv) {
   const char* program = "s2d v2x latency";
   std::string model = "dsrc", bandwidth_text = "20", distance_text = "50", noise_text, cv2x_text = "100";
-  std::string jitter_text = "0", json_path;
+  std::string jitter_text = "0", json_path, measured_ext_text, measured_dm_text;
   std::uint64_t bytes = 0, neighbours = 1, seed = 1;
   bool mean = false;
   ArgParser parser(program,
@@ -106,6 +107,10 @@ int v2x_latency(int argc, const char* const* argv) {
   parser.text("noise-dbm", "X", "noise power, dBm (default: drawn from U(-110, -95))", &noise_text);
   parser.text("cv2x-latency-ms", "L", "C-V2X fixed transmission latency, 0..600 ms (default 100)", &cv2x_text);
   parser.text("jitter-ms", "S", "std-dev of the Gaussian receive-time jitter, ms (default 0)", &jitter_text);
+  parser.text("measured-extraction-ms", "X",
+              "use this measured extraction time instead of U(40, 50) (with --measured-decision-ms)",
+              &measured_ext_text);
+  parser.text("measured-decision-ms", "Y", "use this measured decision time instead of U(20, 30)", &measured_dm_text);
   parser.integer("seed", "S", "seed of the random terms (default 1)", &seed, 0, UINT64_MAX);
   parser.flag("mean", "print the distributions' means instead of one draw", &mean);
   parser.text("json", "PATH", "write the terms as JSON ('-' for stdout)", &json_path);
@@ -117,17 +122,28 @@ int v2x_latency(int argc, const char* const* argv) {
   ChannelParams p;
   p.model = model == "cv2x" ? LinkModel::kCv2x : LinkModel::kDsrc;
   p.neighbours = static_cast<std::uint32_t>(neighbours);
-  double distance = 0.0, noise = 0.0;
+  double distance = 0.0, noise = 0.0, measured_ext = 0.0, measured_dm = 0.0;
+  if (measured_ext_text.empty() != measured_dm_text.empty()) {
+    std::fprintf(stderr, "%s: --measured-extraction-ms and --measured-decision-ms go together\n", program);
+    return kExitUsage;
+  }
   const NumberOption numbers[] = {{"bandwidth-mhz", &bandwidth_text, &p.bandwidth_mhz, 0.001, 1000.0},
                                   {"distance-m", &distance_text, &distance, 0.0, 1e5},
                                   {"noise-dbm", &noise_text, &noise, -200.0, 30.0},
                                   {"cv2x-latency-ms", &cv2x_text, &p.cv2x_latency_ms, 0.0, 600.0},
-                                  {"jitter-ms", &jitter_text, &p.jitter_sigma_ms, 0.0, 1000.0}};
+                                  {"jitter-ms", &jitter_text, &p.jitter_sigma_ms, 0.0, 1000.0},
+                                  {"measured-extraction-ms", &measured_ext_text, &measured_ext, 0.0, 10000.0},
+                                  {"measured-decision-ms", &measured_dm_text, &measured_dm, 0.0, 10000.0}};
   if (int code = check_numbers(program, numbers, std::size(numbers))) return code;
   MessageContext message;
   message.bytes = bytes;
   message.distance_m = distance;
   message.fixed_noise_dbm = noise_text.empty() ? nullptr : &noise;
+  if (!measured_ext_text.empty()) {
+    p.stage_times = StageTimes::kMeasured;
+    message.measured_extraction_ms = measured_ext;
+    message.measured_decision_ms = measured_dm;
+  }
   ChannelRng rng(seed);
   const LatencyTerms t = mean ? expected_latency(p, message) : sample_latency(p, message, rng);
   if (json_path.empty()) {
