@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <functional>
 #include <thread>
 
 #include "s2d/platform/alloc_counter.hpp"
@@ -86,6 +87,43 @@ TEST(DdsLink, BsmAndLargeFeaturesCrossWithContentIntact) {
   EXPECT_EQ(p.b->counters().relocated_buffers, 0U);
   // Addressed to 2 only: 1 never sees it (and never its own).
   EXPECT_FALSE(p.a->poll_features(*rx, arrival).is_ok());
+}
+
+// The same exchange through the port alone, whichever link is behind it: what the runtime
+// sees is the same for both.
+void exchange_through_port(runtime::V2xLink& tx, runtime::V2xLink& rx, const std::function<void()>& let_time_pass) {
+  const runtime::v2x::Bsm bsm = test::make_bsm(1, 9, 77);
+  auto m = test::make_features(1, 2, 4, 77, 1234);
+  ASSERT_TRUE(tx.publish_bsm(bsm).is_ok());
+  ASSERT_TRUE(tx.publish_features(*m).is_ok());
+  runtime::v2x::Bsm got;
+  auto rx_features = std::make_unique<FeatureMessage>();
+  platform::TimePoint arrival{};
+  bool have_bsm = false, have_features = false;
+  for (int i = 0; i < 3000 && !(have_bsm && have_features); ++i) {
+    let_time_pass();
+    have_bsm = have_bsm || rx.poll_bsm(got, arrival).is_ok();
+    have_features = have_features || rx.poll_features(*rx_features, arrival).is_ok();
+  }
+  ASSERT_TRUE(have_bsm && have_features);
+  EXPECT_EQ(got.sequence, 9U);
+  EXPECT_EQ(got.confidence.bytes, bsm.confidence.bytes);
+  EXPECT_EQ(rx_features->cell_count, 1234U);
+  EXPECT_EQ(rx_features->values, m->values);
+}
+
+TEST(V2xPort, LockstepAndDdsLinksLookTheSame) {
+  runtime::v2x::ChannelParams ideal;
+  ideal.model = runtime::v2x::LinkModel::kCv2x;
+  ideal.cv2x_latency_ms = 0.0;
+  ideal.extraction_ms = ideal.decision_ms = ideal.asynchrony_ms = ideal.queueing_ms = {0.0, 0.0};
+  ideal.loss_probability = 0.0;
+  platform::SimClock sim;
+  LockstepMedium medium(sim, {1, 2}, LockstepMedium::Config{ideal, 1, 8, 4});
+  exchange_through_port(*medium.endpoint(1), *medium.endpoint(2), [&] { sim.advance(milliseconds(1)); });
+  Pair p("port");
+  ASSERT_TRUE(p.ok);
+  exchange_through_port(*p.a, *p.b, [] { std::this_thread::sleep_for(milliseconds(1)); });
 }
 
 TEST(DdsLink, LinksSharingADomainOutliveEachOther) {
