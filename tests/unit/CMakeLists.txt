@@ -124,7 +124,7 @@ s2d_add_test(v2x_dds_tests
   LIBS s2d_drivers
   LABELS v2x dds)
 
-# Two processes over real DDS (this test and `s2d v2x loopback-peer`) through the channel
+# Two processes over real DDS (this test and `s2d v2x echo`) through the channel
 # emulator, content checked.
 s2d_add_test(v2x_two_process_tests
   SOURCES v2x/two_process_test.cpp

@@ -141,7 +141,7 @@ constexpr Command kCommands[] = {
     {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
     {"v2x", "latency", "the paper's latency terms for one message (DSRC / C-V2X)", tools::v2x_latency},
     {"v2x", "loopback", "two processes over DDS on loopback: latency, loss, throughput", tools::v2x_loopback},
-    {"v2x", "loopback-peer", "(started by loopback) the echoing process", tools::v2x_loopback_peer},
+    {"v2x", "echo", "(started by loopback) publishes back every V2X message it takes", tools::v2x_echo},
 };
 
 void print_help() {

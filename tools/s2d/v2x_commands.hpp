@@ -9,6 +9,6 @@ namespace s2d::tools {
 
 int v2x_latency(int argc, const char* const* argv);
 int v2x_loopback(int argc, const char* const* argv);
-int v2x_loopback_peer(int argc, const char* const* argv);
+int v2x_echo(int argc, const char* const* argv);
 
 }  // namespace s2d::tools

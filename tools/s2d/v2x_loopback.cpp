@@ -1,6 +1,6 @@
 // `s2d v2x loopback`: the DDS link between two processes on this machine, ping-pong. The
 // ping process publishes a message, the peer process (this executable again, `s2d v2x
-// loopback-peer`) publishes it back as soon as it is taken, and the ping process records
+// echo`) publishes it back as soon as it is taken, and the ping process records
 // half the round trip, as ddsperf does ((t_now - t_sent) / 2 in its pong handler), so that
 // --vs-ddsperf compares like with like: same size, same Cyclone configuration, same run.
 
@@ -209,10 +209,10 @@ double run_ddsperf(std::uint32_t domain, std::size_t bytes, int seconds) {
 
 }  // namespace
 
-int v2x_loopback_peer(int argc, const char* const* argv) {
+int v2x_echo(int argc, const char* const* argv) {
   std::uint64_t domain = 0, idle_ms = 3000;
   std::string partition;
-  ArgParser parser("s2d v2x loopback-peer",
+  ArgParser parser("s2d v2x echo",
                    "The echo side of s2d v2x loopback (started by it): publishes every BSM and feature\n"
                    "message it takes straight back, until nothing arrives for --idle-ms.");
   parser.integer("domain", "D", "DDS domain", &domain, 0, 230);
@@ -281,7 +281,7 @@ int v2x_loopback(int argc, const char* const* argv) {
   const std::string partition = "s2d.loopback." + std::to_string(getpid());
   // The same transport configuration for us, the peer and ddsperf.
   setenv("CYCLONEDDS_URI", drivers::v2x::cyclone_config_xml({}).c_str(), 1);
-  const pid_t peer = spawn({"/proc/self/exe", "v2x", "loopback-peer", "--domain", std::to_string(domain),
+  const pid_t peer = spawn({"/proc/self/exe", "v2x", "echo", "--domain", std::to_string(domain),
                             "--partition", partition});
   if (peer < 0) {
     std::fprintf(stderr, "%s: cannot start the peer process\n", program);

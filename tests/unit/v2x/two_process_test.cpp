@@ -1,4 +1,4 @@
-// Two processes over real DDS: this test process and `s2d v2x loopback-peer`, which
+// Two processes over real DDS: this test process and `s2d v2x echo`, which
 // publishes every BSM and feature message it takes straight back. Our link runs the
 // receive-side channel emulator, so the echoes come back delayed and lost as the channel
 // model says, and what does come back is checked against what was sent.
@@ -30,7 +30,7 @@ class Peer {
  public:
   Peer(std::uint32_t domain, const std::string& partition) {
     const std::string d = std::to_string(domain);
-    std::vector<std::string> args = {S2D_TOOL_PATH, "v2x", "loopback-peer", "--domain", d, "--partition", partition,
+    std::vector<std::string> args = {S2D_TOOL_PATH, "v2x", "echo", "--domain", d, "--partition", partition,
                                      "--idle-ms", "1500"};
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
