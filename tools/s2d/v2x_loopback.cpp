@@ -132,7 +132,7 @@ double round_trip(DdsV2xLink& link, bool bsm_kind, Bsm& bsm, FeatureMessage& m, 
   return -1.0;
 }
 
-bool run_ping(DdsV2xLink& link, std::size_t bytes, bool bsm_kind, std::uint64_t count, Result& r) {
+void run_ping(DdsV2xLink& link, std::size_t bytes, bool bsm_kind, std::uint64_t count, Result& r) {
   Bsm bsm;
   auto m = std::make_unique<FeatureMessage>();
   Echo echo;
@@ -163,7 +163,6 @@ bool run_ping(DdsV2xLink& link, std::size_t bytes, bool bsm_kind, std::uint64_t 
   r.p50 = percentile(half_rtt, 0.50);
   r.p99 = percentile(half_rtt, 0.99);
   r.max = half_rtt.empty() ? 0.0 : half_rtt.back();
-  return true;
 }
 
 // ddsperf ping/pong at the same size and configuration; returns the count-weighted median
@@ -205,6 +204,41 @@ double run_ddsperf(std::uint32_t domain, std::size_t bytes, int seconds) {
     if (acc >= total / 2.0) return v;
   }
   return p50s.back().first;
+}
+
+std::size_t wire_size(std::size_t bytes, bool bsm_kind) {
+  if (bsm_kind) return bytes;
+  auto m = std::make_unique<FeatureMessage>();
+  size_features(*m, bytes);
+  return runtime::v2x::wire_bytes(*m);
+}
+
+// Our side: the echo process, our link, the ping-pong. 0, or the exit code.
+int measure(const char* program, std::uint32_t domain, std::size_t bytes, bool bsm_kind, std::uint64_t count,
+            Result& r) {
+  const std::string partition = "s2d.loopback." + std::to_string(getpid());
+  const pid_t peer = spawn({"/proc/self/exe", "v2x", "echo", "--domain", std::to_string(domain), "--partition", partition});
+  if (peer < 0) {
+    std::fprintf(stderr, "%s: cannot start the peer process\n", program);
+    return 1;
+  }
+  int code = 0;
+  platform::SteadyClock clock;
+  {
+    auto link = DdsV2xLink::create(link_config(kPingId, domain, partition), clock);
+    if (!link) {
+      std::fprintf(stderr, "%s\n", link.error().message.c_str());
+      code = 1;
+    } else if (!(*link)->wait_for_peers(1, std::chrono::seconds(10))) {
+      std::fprintf(stderr, "%s: the peer process did not appear on DDS within 10 s\n", program);
+      code = 1;
+    } else {
+      run_ping(**link, bytes, bsm_kind, count, r);
+    }
+  }
+  kill(peer, SIGTERM);
+  (void)wait_exit(peer);
+  return code;
 }
 
 }  // namespace
@@ -278,40 +312,21 @@ int v2x_loopback(int argc, const char* const* argv) {
     std::fprintf(stderr, "%s: --bytes: a feature message is %zu..%zu bytes\n", program, min_features, max_features);
     return kExitUsage;
   }
-  const std::string partition = "s2d.loopback." + std::to_string(getpid());
   // The same transport configuration for us, the peer and ddsperf.
   setenv("CYCLONEDDS_URI", drivers::v2x::cyclone_config_xml({}).c_str(), 1);
-  const pid_t peer = spawn({"/proc/self/exe", "v2x", "echo", "--domain", std::to_string(domain),
-                            "--partition", partition});
-  if (peer < 0) {
-    std::fprintf(stderr, "%s: cannot start the peer process\n", program);
-    return 1;
-  }
-  platform::SteadyClock clock;
+  const auto dom = static_cast<std::uint32_t>(domain);
+  const std::size_t wire = wire_size(bytes, bsm_kind);
+  // ddsperf before and after ours, averaged, so that a change of load on a shared machine
+  // during the run does not fall on one side of the ratio only.
+  const double ddsperf_before = vs_ddsperf ? run_ddsperf(dom, wire, 3) : 0.0;
   Result r;
-  {
-    auto link = DdsV2xLink::create(link_config(kPingId, static_cast<std::uint32_t>(domain), partition), clock);
-    if (!link) {
-      std::fprintf(stderr, "%s\n", link.error().message.c_str());
-      kill(peer, SIGTERM);
-      (void)wait_exit(peer);
-      return 1;
-    }
-    if (!(*link)->wait_for_peers(1, std::chrono::seconds(10))) {
-      std::fprintf(stderr, "%s: the peer process did not appear on DDS within 10 s\n", program);
-      kill(peer, SIGTERM);
-      (void)wait_exit(peer);
-      return 1;
-    }
-    run_ping(**link, bytes, bsm_kind, count, r);
-  }
-  kill(peer, SIGTERM);
-  (void)wait_exit(peer);
-  const double ddsperf_p50 = vs_ddsperf ? run_ddsperf(static_cast<std::uint32_t>(domain), r.bytes, 4) : -1.0;
-  if (vs_ddsperf && ddsperf_p50 < 0.0) {
+  if (int code = measure(program, dom, bytes, bsm_kind, count, r)) return code;
+  const double ddsperf_after = vs_ddsperf ? run_ddsperf(dom, wire, 3) : 0.0;
+  if (vs_ddsperf && (ddsperf_before < 0.0 || ddsperf_after < 0.0)) {
     std::fprintf(stderr, "%s: ddsperf gave no latency figure (is cyclonedds-tools installed?)\n", program);
     return 1;
   }
+  const double ddsperf_p50 = 0.5 * (ddsperf_before + ddsperf_after);
   const double loss = r.sent ? static_cast<double>(r.sent - r.received) / static_cast<double>(r.sent) : 0.0;
   const double mbit_s = r.seconds > 0 ? 2.0 * static_cast<double>(r.received * r.bytes) * 8e-6 / r.seconds : 0.0;
   std::FILE* out = json_path.empty() ? nullptr : json_path == "-" ? stdout : std::fopen(json_path.c_str(), "w");
@@ -330,7 +345,10 @@ int v2x_loopback(int argc, const char* const* argv) {
                "\"p99_us\": %.3f, \"max_us\": %.3f, \"mean_us\": %.3f, \"loss\": %.6f, \"throughput_mbit_s\": %.3f",
                r.kind, r.bytes, static_cast<unsigned long long>(r.sent), static_cast<unsigned long long>(r.received),
                r.p50, r.p99, r.max, r.mean, loss, mbit_s);
-  if (vs_ddsperf) std::fprintf(out, ", \"ddsperf_p50_us\": %.3f, \"ratio_p50\": %.4f", ddsperf_p50, r.p50 / ddsperf_p50);
+  if (vs_ddsperf) {
+    std::fprintf(out, ", \"ddsperf_p50_us\": %.3f, \"ddsperf_p50_before_us\": %.3f, \"ddsperf_p50_after_us\": %.3f, "
+                 "\"ratio_p50\": %.4f", ddsperf_p50, ddsperf_before, ddsperf_after, r.p50 / ddsperf_p50);
+  }
   std::fprintf(out, "}\n");
   if (out != stdout) std::fclose(out);
   return 0;
