@@ -19,6 +19,9 @@ packages=(
   python3-can python3-canmatrix gcovr
   # the vcan HIL test (tests/hil): a VM without KVM, its initramfs, and candump / cansend
   qemu-system-x86 busybox-static cpio can-utils
+  # V2X: idlc and ddsperf (cyclonedds-tools, above), test credentials for DDS Security, and
+  # libFuzzer (Debian's clang-14 with its compiler-rt) for the wire-path fuzzers
+  openssl clang-14 libclang-rt-14-dev
   # the AArch64 cross build of platform/ and kernels/ and its tests under emulation
   g++-aarch64-linux-gnu qemu-user-static libhwy-dev:arm64 libgtest-dev:arm64 libgmock-dev:arm64
 )

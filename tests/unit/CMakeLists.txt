@@ -122,3 +122,40 @@ s2d_add_test(can_vcan_tests
   LIBS s2d_drivers
   LABELS can vcan)
 set_tests_properties(can_vcan_tests PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+
+# V2X: message codecs, channel model (hand values), latency estimate, validation, lockstep link.
+s2d_add_test(v2x_unit_tests
+  SOURCES
+    v2x/channel_model_test.cpp
+    v2x/compact_map_test.cpp
+    v2x/latency_estimator_test.cpp
+    v2x/lockstep_link_test.cpp
+    v2x/validation_test.cpp
+  LIBS s2d_drivers
+  LABELS unit v2x)
+
+# The Cyclone DDS link over loopback, in one process (label v2x; not unit: real sockets).
+s2d_add_test(v2x_dds_tests
+  SOURCES v2x/dds_link_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds)
+
+# Two processes over real DDS (this test and `s2d v2x echo`) through the channel
+# emulator, content checked.
+s2d_add_test(v2x_two_process_tests
+  SOURCES v2x/two_process_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds)
+target_compile_definitions(v2x_two_process_tests PRIVATE S2D_TOOL_PATH="$<TARGET_FILE:s2d>")
+add_dependencies(v2x_two_process_tests s2d)
+
+# DDS Security: credentialed agents talk; an attacker with its own CA, or without security,
+# neither reads features nor gets a BSM accepted (processes: this test and secure_peer).
+add_executable(v2x_secure_peer v2x/secure_peer.cpp)
+target_link_libraries(v2x_secure_peer PRIVATE s2d_drivers s2d_warnings)
+s2d_add_test(v2x_security_tests
+  SOURCES v2x/security_test.cpp
+  LIBS s2d_drivers
+  LABELS v2x dds security)
+target_compile_definitions(v2x_security_tests PRIVATE S2D_SECURE_PEER="$<TARGET_FILE:v2x_secure_peer>")
+add_dependencies(v2x_security_tests v2x_secure_peer)

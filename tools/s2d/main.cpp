@@ -13,6 +13,7 @@
 #include "cli/arg_parser.hpp"
 #include "s2d/can_commands.hpp"
 #include "s2d/sil_commands.hpp"
+#include "s2d/v2x_commands.hpp"
 
 namespace {
 
@@ -143,6 +144,9 @@ constexpr Command kCommands[] = {
     {"can", "encode", "encode steer/throttle/brake into frames, printed as candump -L", tools::can_encode},
     {"can", "decode", "decode a candump log with the project's DBC", tools::can_decode},
     {"can", "dbc", "print the path of the project's DBC", tools::can_dbc},
+    {"v2x", "latency", "the paper's latency terms for one message (DSRC / C-V2X)", tools::v2x_latency},
+    {"v2x", "loopback", "two processes over DDS on loopback: latency, loss, throughput", tools::v2x_loopback},
+    {"v2x", "echo", "(started by loopback) publishes back every V2X message it takes", tools::v2x_echo},
 };
 
 void print_help() {
