@@ -6,6 +6,8 @@ s2d_add_library(s2d_runtime
     src/executor.cpp
     src/cycle_loop.cpp
     src/latency_histogram.cpp
+    src/perception/perception_model.cpp
+    src/perception/profile.cpp
     src/point_cloud.cpp
     src/safetensors.cpp
     src/stages/sense_stage.cpp

@@ -122,3 +122,11 @@ s2d_add_test(can_vcan_tests
   LIBS s2d_drivers
   LABELS can vcan)
 set_tests_properties(can_vcan_tests PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+
+# The perception graph (runtime/perception/): its plumbing on a small profile, and parity
+# with the PyTorch mirror on the default profile with random, untrained weights written by
+# tools/parity/gen_perception.py (a setup test, as the kernels' parity data).
+s2d_add_test(perception_unit_tests
+  SOURCES runtime/perception_test.cpp
+  LIBS s2d_runtime
+  LABELS unit runtime perception)

@@ -1,0 +1,130 @@
+#pragma once
+// The perception graph of one agent over the kernels, every buffer taken from the arena at
+// create() and the weights mapped from a safetensors file (layer names and layouts are the
+// PyTorch mirror's, tools/train/s2d_perception.py):
+//
+//   encode: points -> PointPillars (Lang et al. 2019: pillar feature net, scatter) -> BEV
+//           backbone -> F (H x W x D, channels-last; the paper's Eq. 1)
+//             conv0  3x3 P -> D, BN, ReLU                      at H x W      (c0)
+//             down0  3x3 stride 2 D -> B, BN, ReLU             at H/2 x W/2
+//             down_k 3x3 B -> B, BN, ReLU (k = 1..down_blocks)
+//             up     ConvTranspose 2x2 stride 2 B -> D, BN, ReLU  at H x W   (u)
+//             merge  1x1 over [c0, u] -> D, BN, ReLU           = F
+//   decode: CenterPoint-style heads (Yin et al. CVPR 2021; the paper's Eq. 2):
+//             shared 3x3 D -> head_channels, BN, ReLU
+//             heatmap 1x1 -> C logits, regression 1x1 -> 8C (detection.hpp's channels)
+//           confidence = Gaussian5(max_c sigmoid(heatmap)) (Where2Comm; Eq. 3), then
+//           top-k, box decoding and rotated-box NMS -> detections.
+//   fuse:   per-location multi-head attention over the ego and its supporters with their
+//           confidence maps as weights, then a feed-forward layer with a residual
+//           (the paper's Eq. 9):  A = MHA(F_0; F_j, w_j = Conf_j),
+//                                 F~ = A + W2 relu(W1 A + b1) + b2;
+//           or the Max-fusion ablation, F~ = max_j F_j (elementwise).
+//
+// Everything on the cycle path is noexcept and allocation-free; errors are Status values.
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "s2d/kernels/kernel_table.hpp"
+#include "s2d/platform/arena.hpp"
+#include "s2d/platform/status.hpp"
+#include "s2d/runtime/perception/profile.hpp"
+#include "s2d/runtime/safetensors.hpp"
+
+namespace s2d::runtime::perception {
+
+// The tensors a weights file for `profile` must hold: PyTorch's names and shapes (the
+// mirror's state_dict without num_batches_tracked). Tools and tests use it to write
+// random weights; create() reads exactly these.
+struct WeightSpec {
+  std::string name;
+  std::vector<std::int64_t> shape;
+};
+[[nodiscard]] std::vector<WeightSpec> weight_specs(const PerceptionProfile& profile);
+
+// Writes untrained weights for `profile` (uniform in +-sqrt(3 / fan_in), batch-norm
+// statistics near identity, seeded), with metadata profile = its name and a note saying they
+// are untrained: for timing and tests, never for detection. Init-time and tools only.
+[[nodiscard]] platform::Expected<void, platform::InitError> write_random_weights(const PerceptionProfile& profile,
+                                                                               const std::string& path,
+                                                                               unsigned seed);
+
+// Arena bytes create() takes for a profile (buffers and packed weights), with margin.
+[[nodiscard]] std::size_t arena_bytes_for(const PerceptionProfile& profile) noexcept;
+
+struct FusionInputs {
+  int agents = 1;  // agent 0 is the ego; at most kernels::kMaxAgents
+  std::span<const kernels::ConstHwc> features;    // H x W x D each
+  std::span<const kernels::ConstHwc> confidence;  // H x W x 1 each, empty views for weight 1
+};
+
+class PerceptionModel {
+ public:
+  // Loads and packs every weight (an InitError names the file, the tensor and the expected
+  // shape) and carves every buffer from `arena`. `weights` may be closed afterwards: packed
+  // weights are copies in the arena.
+  [[nodiscard]] static platform::Expected<PerceptionModel, platform::InitError> create(
+      const PerceptionProfile& profile, const SafetensorsFile& weights, const kernels::KernelTable& kernels,
+      platform::Arena& arena);
+
+  // Points (x, y, z, intensity; 4 floats each) -> features(). Capacities are the profile's;
+  // points beyond them are dropped and counted in pillar_stats().
+  [[nodiscard]] platform::Status encode(std::span<const float> xyzi, std::size_t point_count) noexcept;
+  // Any H x W x D map (features() or fused()) -> heatmap(), regression(), confidence(),
+  // detections().
+  [[nodiscard]] platform::Status decode(kernels::ConstHwc features) noexcept;
+  [[nodiscard]] platform::Status fuse_attention(const FusionInputs& inputs) noexcept;
+  [[nodiscard]] platform::Status fuse_max(const FusionInputs& inputs) noexcept;
+
+  [[nodiscard]] const PerceptionProfile& profile() const noexcept { return profile_; }
+  [[nodiscard]] kernels::ConstHwc features() const noexcept { return features_; }
+  [[nodiscard]] kernels::ConstHwc fused() const noexcept { return fused_; }
+  [[nodiscard]] kernels::ConstHwc heatmap() const noexcept { return heatmap_; }        // logits, H x W x C
+  [[nodiscard]] kernels::ConstHwc regression() const noexcept { return regression_; }  // H x W x 8C
+  [[nodiscard]] kernels::ConstHwc confidence() const noexcept { return confidence_; }  // H x W x 1
+  [[nodiscard]] std::span<const kernels::Detection> detections() const noexcept {
+    return detections_.first(detection_count_);
+  }
+  [[nodiscard]] const kernels::PillarStats& pillar_stats() const noexcept { return pillar_stats_; }
+
+ private:
+  struct Layers;
+  PerceptionModel() = default;
+  [[nodiscard]] platform::Expected<void, platform::InitError> allocate(platform::Arena& arena);
+  [[nodiscard]] platform::Status check_fusion(const FusionInputs& inputs) const noexcept;
+  void conv(const kernels::PackedConv& plan, kernels::ConstHwc source, kernels::Hwc out) const noexcept;
+  void conv_transpose(const kernels::PackedConvTranspose& plan, kernels::ConstHwc source,
+                      kernels::Hwc out) const noexcept;
+
+  PerceptionProfile profile_;
+  const kernels::KernelTable* kernels_ = nullptr;
+
+  // Packed weights.
+  std::span<float> pfn_weight_, pfn_bias_;  // [P][10] and [P], batch-norm folded
+  kernels::PackedConv conv0_, merge_, shared_, heatmap_head_, regression_head_, ffn1_, ffn2_;
+  kernels::PackedConv down_[8];
+  int down_count_ = 0;
+  kernels::PackedConvTranspose up_;
+  kernels::PackedAttention attention_;
+
+  // Buffers.
+  kernels::PillarBuffers pillars_;
+  kernels::ScatterState scatter_;
+  std::span<float> pillar_features_;
+  kernels::Hwc canvas_, c0_, down_a_, down_b_, up_map_, features_, shared_map_, heatmap_, regression_;
+  kernels::Hwc channel_max_, confidence_, attended_, hidden_, fused_;
+  std::span<float> attention_scratch_;
+  kernels::GaussianKernel gaussian_{};
+  std::span<kernels::Candidate> candidates_;
+  std::span<kernels::Detection> boxes_;
+  std::span<std::int32_t> kept_;
+  std::span<kernels::Detection> detections_;
+  std::size_t detection_count_ = 0;
+  kernels::PillarStats pillar_stats_;
+};
+
+}  // namespace s2d::runtime::perception

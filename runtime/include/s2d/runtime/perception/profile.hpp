@@ -1,0 +1,55 @@
+#pragma once
+// Geometry and layer sizes of the perception model (encoder, decoder, fusion). One profile
+// fixes every buffer size at init, the tensor shapes expected in the weights file, and the
+// PyTorch mirror's shapes (tools/train/s2d_perception.py holds the same table; the weights
+// file names its profile in its metadata and init refuses a mismatch).
+//
+// `paper` is the V2Xverse geometry the paper uses (192 x 576 x 64, 0.125 m cells over
+// x in [-36, 36] m, y in [-12, 12] m); `default` is the real-time profile sized so that the
+// encoder and decoder of one frame run in about 20 ms on one core (docs/architecture.md,
+// "Perception").
+
+#include <string_view>
+
+#include "s2d/kernels/pillars.hpp"
+#include "s2d/platform/status.hpp"
+
+namespace s2d::runtime::perception {
+
+inline constexpr int kClasses = 3;       // vehicle, bicycle, pedestrian (the paper's C = 3)
+inline constexpr int kBoxChannels = 8;   // per class: dx, dy, z, log l, log w, log h, sin, cos
+
+struct PerceptionProfile {
+  std::string_view name;
+  kernels::PillarGrid grid;  // ranges, cell, pillar capacities; H = grid.rows(), W = grid.cols()
+  int pillar_channels = 32;  // P: pillar feature net output (PointPillars: 64)
+  int feature_channels = 64; // D: the BEV feature map F (Eq. 1), what supporters send
+  int down_channels = 64;    // B: the stride-2 stage of the backbone
+  int down_blocks = 1;       // extra 3x3 B -> B convolutions at stride 2
+  int head_channels = 32;    // the shared 3x3 convolution in front of the heads
+  int attention_heads = 1;   // per-location MHA of the fusion (Eq. 9)
+  // nn.MultiheadAttention's q/k/v/out projections; without them the attention runs on the
+  // features themselves, as Where2Comm's AttentionFusion does.
+  bool attention_projections = false;
+  int ffn_channels = 64;     // hidden width of the fusion's feed-forward layer
+  int max_candidates = 256;  // top-k before NMS (<= kernels::kMaxNmsBoxes)
+  int max_detections = 128;  // kept after NMS
+  float min_score = 0.1F;
+  float nms_iou = 0.1F;
+
+  [[nodiscard]] int rows() const noexcept { return grid.rows(); }
+  [[nodiscard]] int cols() const noexcept { return grid.cols(); }
+};
+
+[[nodiscard]] const PerceptionProfile& paper_profile() noexcept;
+[[nodiscard]] const PerceptionProfile& default_profile() noexcept;
+
+// "paper" or "default".
+[[nodiscard]] platform::Expected<PerceptionProfile, platform::InitError> find_profile(std::string_view name);
+
+// Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
+// stage and its transposed convolution must give back H x W), channel counts the kernels
+// take, heads that divide D, capacities within the kernels' limits.
+[[nodiscard]] platform::Expected<void, platform::InitError> validate(const PerceptionProfile& profile);
+
+}  // namespace s2d::runtime::perception

@@ -1,0 +1,98 @@
+#include "s2d/runtime/perception/profile.hpp"
+
+#include <string>
+
+#include "s2d/kernels/attention.hpp"
+#include "s2d/kernels/conv.hpp"
+#include "s2d/kernels/detection.hpp"
+
+namespace s2d::runtime::perception {
+namespace {
+
+using platform::InitError;
+using platform::unexpected;
+
+// The real-time profile; docs/architecture.md "Perception" gives the measurements behind
+// each number. Same box as the paper, cells twice as large (0.25 m: a pedestrian still
+// covers 2 x 2 cells), so the maps have a quarter of the cells.
+constexpr PerceptionProfile make_default() {
+  PerceptionProfile p;
+  p.name = "default";
+  p.grid.x_min = -36.0F;
+  p.grid.x_max = 36.0F;
+  p.grid.y_min = -12.0F;
+  p.grid.y_max = 12.0F;
+  p.grid.z_min = -3.0F;
+  p.grid.z_max = 1.0F;
+  p.grid.cell = 0.25F;
+  p.grid.max_points_per_pillar = 32;
+  p.grid.max_pillars = 12000;
+  p.pillar_channels = 32;
+  p.feature_channels = 32;
+  p.down_channels = 64;
+  p.down_blocks = 1;
+  p.head_channels = 32;
+  p.attention_heads = 1;
+  p.ffn_channels = 64;
+  return p;
+}
+
+// The paper's geometry (V2Xverse: 192 x 576 x 64, 0.125 m cells) with PointPillars' 64
+// pillar channels; untrained weights only, for timing.
+constexpr PerceptionProfile make_paper() {
+  PerceptionProfile p = make_default();
+  p.name = "paper";
+  p.grid.cell = 0.125F;
+  p.grid.max_pillars = 40000;
+  p.pillar_channels = 64;
+  p.feature_channels = 64;
+  p.down_channels = 128;
+  p.down_blocks = 1;
+  p.head_channels = 64;
+  p.attention_heads = 1;
+  p.attention_projections = true;
+  p.ffn_channels = 128;
+  return p;
+}
+
+constexpr PerceptionProfile kDefault = make_default();
+constexpr PerceptionProfile kPaper = make_paper();
+
+}  // namespace
+
+const PerceptionProfile& paper_profile() noexcept { return kPaper; }
+const PerceptionProfile& default_profile() noexcept { return kDefault; }
+
+platform::Expected<PerceptionProfile, InitError> find_profile(std::string_view name) {
+  if (name == kDefault.name) return kDefault;
+  if (name == kPaper.name) return kPaper;
+  return unexpected(InitError{"perception profile '" + std::string(name) + "' is not known (default, paper)"});
+}
+
+platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
+  const auto fail = [&](const std::string& what) {
+    return unexpected(InitError{"perception profile '" + std::string(p.name) + "': " + what});
+  };
+  if (!p.grid.valid()) return fail("invalid pillar grid");
+  if (p.rows() % 2 != 0 || p.cols() % 2 != 0) return fail("H and W must be even (one stride-2 stage)");
+  const auto channels_ok = [](int c, int max) { return c >= 1 && c <= max; };
+  if (!channels_ok(p.pillar_channels, kernels::kMaxPillarChannels)) return fail("pillar_channels out of range");
+  if (!channels_ok(p.feature_channels, kernels::kMaxAttentionChannels)) return fail("feature_channels out of range");
+  if (!channels_ok(p.down_channels, kernels::kMaxConvChannels) || !channels_ok(p.head_channels, kernels::kMaxConvChannels) ||
+      !channels_ok(p.ffn_channels, kernels::kMaxConvChannels)) {
+    return fail("channel counts out of range");
+  }
+  if (p.down_blocks < 0 || p.down_blocks > 7) return fail("down_blocks must be 0..7");
+  const int d = p.attention_heads > 0 ? p.feature_channels / p.attention_heads : 0;
+  if (d == 0 || p.feature_channels % p.attention_heads != 0 || d < 4 || (d & (d - 1)) != 0) {
+    return fail("attention_heads must divide D into powers of two >= 4");
+  }
+  if (p.max_candidates < 1 || p.max_candidates > static_cast<int>(kernels::kMaxNmsBoxes)) {
+    return fail("max_candidates must be 1.." + std::to_string(kernels::kMaxNmsBoxes));
+  }
+  if (p.max_detections < 1 || p.max_detections > p.max_candidates) return fail("max_detections must be 1..max_candidates");
+  if (!(p.min_score > 0.0F && p.min_score < 1.0F)) return fail("min_score must be in (0, 1)");
+  return {};
+}
+
+}  // namespace s2d::runtime::perception

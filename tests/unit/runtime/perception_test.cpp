@@ -1,0 +1,198 @@
+// The perception graph's plumbing on a small profile: the weights contract (names, shapes,
+// profile), buffer ownership (no allocation in the forward passes) and input checks. The
+// numbers themselves are checked against PyTorch in perception_parity_test.cpp.
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "s2d/kernels/kernel_table.hpp"
+#include "s2d/platform/alloc_counter.hpp"
+#include "s2d/runtime/perception/perception_model.hpp"
+#include "test_paths.hpp"
+
+namespace s2d::runtime::perception {
+namespace {
+
+PerceptionProfile tiny_profile() {
+  PerceptionProfile p = default_profile();
+  p.name = "tiny";
+  p.grid.x_min = -4.0F;
+  p.grid.x_max = 4.0F;
+  p.grid.y_min = -2.0F;
+  p.grid.y_max = 2.0F;
+  p.grid.max_pillars = 300;
+  p.pillar_channels = 8;
+  p.feature_channels = 16;
+  p.down_channels = 16;
+  p.head_channels = 8;
+  p.ffn_channels = 16;
+  p.attention_heads = 2;
+  p.attention_projections = true;  // the default profile's parity test covers the plain path
+  p.max_candidates = 32;
+  p.max_detections = 16;
+  return p;
+}
+
+struct Edit {
+  std::string drop;      // leave this tensor out
+  std::string reshape;   // give this tensor one more element along its first axis
+  std::string profile;   // metadata profile name (empty: the profile's own)
+};
+
+std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {}) {
+  static int serial = 0;
+  static const std::filesystem::path dir = test::scratch_dir("perception");
+  std::string file = std::to_string(serial++);
+  file.append(".safetensors");
+  const std::string path = (dir / file).string();
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> uniform(-0.3F, 0.3F);
+  std::vector<std::vector<float>> storage;
+  std::vector<TensorToWrite> tensors;
+  for (WeightSpec spec : weight_specs(profile)) {
+    if (spec.name == edit.drop) continue;
+    if (spec.name == edit.reshape) spec.shape[0] += 1;
+    std::int64_t n = 1;
+    for (std::int64_t e : spec.shape) n *= e;
+    std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
+    const bool variance = spec.name.ends_with("running_var");
+    for (float& v : values) v = variance ? 1.0F + uniform(rng) : uniform(rng);
+    tensors.push_back({spec.name, DType::kF32, spec.shape,
+                       std::as_bytes(std::span<const float>(values.data(), values.size()))});
+  }
+  const std::string name = edit.profile.empty() ? std::string(profile.name) : edit.profile;
+  auto written = write_safetensors(path, tensors, {{"profile", name}});
+  EXPECT_TRUE(written.has_value()) << written.error().message;
+  return path;
+}
+
+platform::Expected<PerceptionModel, platform::InitError> create(const PerceptionProfile& profile,
+                                                                const std::string& weights_path,
+                                                                platform::Arena& arena) {
+  auto file = SafetensorsFile::open(weights_path);
+  if (!file) return platform::unexpected(file.error());
+  return PerceptionModel::create(profile, *file, kernels::kernel_table(kernels::best_variant()), arena);
+}
+
+std::vector<float> sweep(std::size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> x(-5.0F, 5.0F), y(-2.5F, 2.5F), z(-2.0F, 0.5F), i(0.0F, 1.0F);
+  std::vector<float> points;
+  for (std::size_t k = 0; k < n; ++k) points.insert(points.end(), {x(rng), y(rng), z(rng), i(rng)});
+  return points;
+}
+
+TEST(PerceptionProfile, PaperAndDefaultGeometry) {
+  const PerceptionProfile& paper = paper_profile();
+  EXPECT_EQ(paper.rows(), 192);
+  EXPECT_EQ(paper.cols(), 576);
+  EXPECT_EQ(paper.feature_channels, 64);
+  EXPECT_TRUE(validate(paper).has_value());
+  EXPECT_TRUE(validate(default_profile()).has_value());
+  EXPECT_EQ(default_profile().rows(), 96);
+  EXPECT_EQ(default_profile().cols(), 288);
+  EXPECT_TRUE(find_profile("paper").has_value());
+  ASSERT_FALSE(find_profile("huge").has_value());
+  EXPECT_NE(find_profile("huge").error().message.find("huge"), std::string::npos);
+  PerceptionProfile odd = default_profile();
+  odd.grid.x_max = 36.25F;  // 289 columns
+  EXPECT_FALSE(validate(odd).has_value());
+}
+
+TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
+  auto arena = platform::Arena::create(arena_bytes_for(tiny_profile()));
+  ASSERT_TRUE(arena.has_value());
+  auto model = create(tiny_profile(), write_weights(tiny_profile()), *arena);
+  ASSERT_TRUE(model.has_value()) << model.error().message;
+  EXPECT_EQ(model->features().shape(2), 16);
+  EXPECT_EQ(model->heatmap().shape(2), kClasses);
+  EXPECT_EQ(model->regression().shape(2), kBoxChannels * kClasses);
+}
+
+TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
+  const PerceptionProfile p = tiny_profile();
+  for (const Edit& edit : {Edit{"backbone.down1.bn.running_var", "", ""}, Edit{"", "decoder.heatmap.weight", ""},
+                           Edit{"", "", "paper"}}) {
+    auto arena = platform::Arena::create(arena_bytes_for(p));
+    ASSERT_TRUE(arena.has_value());
+    auto model = create(p, write_weights(p, edit), *arena);
+    ASSERT_FALSE(model.has_value());
+    const std::string& message = model.error().message;
+    EXPECT_NE(message.find(".safetensors"), std::string::npos) << message;
+    const std::string& named = !edit.drop.empty() ? edit.drop : !edit.reshape.empty() ? edit.reshape : edit.profile;
+    EXPECT_NE(message.find(named), std::string::npos) << message;
+  }
+}
+
+TEST(PerceptionModel, ArenaTooSmallIsAnError) {
+  auto arena = platform::Arena::create(std::size_t{1} << 16);
+  ASSERT_TRUE(arena.has_value());
+  auto model = create(tiny_profile(), write_weights(tiny_profile()), *arena);
+  ASSERT_FALSE(model.has_value());
+  EXPECT_NE(model.error().message.find("arena"), std::string::npos) << model.error().message;
+}
+
+TEST(PerceptionModel, ForwardPassesAllocateNothing) {
+  ASSERT_TRUE(platform::counting_active());
+  const PerceptionProfile p = tiny_profile();
+  auto arena = platform::Arena::create(arena_bytes_for(p));
+  ASSERT_TRUE(arena.has_value());
+  auto model = create(p, write_weights(p), *arena);
+  ASSERT_TRUE(model.has_value()) << model.error().message;
+  arena->seal();
+  const std::vector<float> points = sweep(3000, 1);
+  // The supporters' maps are the caller's (the receive path's buffers); here one copy.
+  std::vector<float> supporter(static_cast<std::size_t>(model->features().size()));
+  std::vector<float> supporter_conf(static_cast<std::size_t>(model->confidence().size()));
+  const std::int64_t h = p.rows(), w = p.cols(), d = p.feature_channels;
+  kernels::ConstHwc maps[5], confs[5];
+  for (int frame = 0; frame < 3; ++frame) {
+    const platform::AllocationScope scope;
+    ASSERT_TRUE(model->encode(points, points.size() / 4).is_ok());
+    ASSERT_TRUE(model->decode(model->features()).is_ok());
+    if (frame == 0) {
+      std::memcpy(supporter.data(), model->features().data(), supporter.size() * sizeof(float));
+      std::memcpy(supporter_conf.data(), model->confidence().data(), supporter_conf.size() * sizeof(float));
+    }
+    maps[0] = model->features();
+    confs[0] = model->confidence();
+    for (int j = 1; j < 5; ++j) {
+      maps[j] = kernels::channels_last<const float>(supporter.data(), h, w, d);
+      confs[j] = kernels::channels_last<const float>(supporter_conf.data(), h, w, 1);
+    }
+    const FusionInputs inputs{5, maps, confs};
+    ASSERT_TRUE(model->fuse_attention(inputs).is_ok());
+    ASSERT_TRUE(model->decode(model->fused()).is_ok());
+    ASSERT_TRUE(model->fuse_max(inputs).is_ok());
+    if (frame > 0) {
+      EXPECT_EQ(scope.count(), 0u) << "frame " << frame;
+    }
+  }
+  EXPECT_GT(model->pillar_stats().pillars, 0u);
+  EXPECT_LE(model->detections().size(), static_cast<std::size_t>(p.max_detections));
+  EXPECT_EQ(arena->failed_allocations(), 0u);
+}
+
+TEST(PerceptionModel, RejectsMisShapedInputs) {
+  const PerceptionProfile p = tiny_profile();
+  auto arena = platform::Arena::create(arena_bytes_for(p));
+  ASSERT_TRUE(arena.has_value());
+  auto model = create(p, write_weights(p), *arena);
+  ASSERT_TRUE(model.has_value()) << model.error().message;
+  std::vector<float> wrong(static_cast<std::size_t>(p.rows() * p.cols() * 8));
+  EXPECT_EQ(model->decode(kernels::channels_last<const float>(wrong.data(), p.rows(), p.cols(), 8)).code(),
+            platform::Errc::kInvalidArgument);
+  const kernels::ConstHwc maps[1] = {kernels::channels_last<const float>(wrong.data(), p.rows(), p.cols(), 8)};
+  EXPECT_EQ(model->fuse_attention({1, maps, {}}).code(), platform::Errc::kInvalidArgument);
+  EXPECT_EQ(model->fuse_max({0, maps, {}}).code(), platform::Errc::kInvalidArgument);
+  const std::vector<float> points(7);
+  EXPECT_EQ(model->encode(points, 2).code(), platform::Errc::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace s2d::runtime::perception
