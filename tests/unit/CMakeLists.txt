@@ -130,3 +130,14 @@ s2d_add_test(perception_unit_tests
   SOURCES runtime/perception_test.cpp
   LIBS s2d_runtime
   LABELS unit runtime perception)
+set(S2D_PERCEPTION_PARITY_DIR ${CMAKE_CURRENT_BINARY_DIR}/parity/perception)
+add_test(NAME perception_parity_data
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/parity/gen_perception.py --out ${S2D_PERCEPTION_PARITY_DIR})
+set_tests_properties(perception_parity_data PROPERTIES LABELS "parity;perception" FIXTURES_SETUP perception_parity)
+s2d_add_test(perception_parity_tests
+  SOURCES runtime/perception_parity_test.cpp
+  LIBS s2d_runtime
+  LABELS unit parity perception)
+set_tests_properties(perception_parity_tests PROPERTIES FIXTURES_REQUIRED perception_parity)
+set_property(TEST perception_parity_tests APPEND PROPERTY ENVIRONMENT
+  "S2D_PERCEPTION_PARITY_DIR=${S2D_PERCEPTION_PARITY_DIR}")

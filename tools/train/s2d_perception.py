@@ -1,0 +1,337 @@
+#!/usr/bin/python3
+"""The PyTorch mirror of the C++ perception graph (runtime/include/s2d/runtime/perception/).
+
+Layer for layer the same model as runtime/src/perception/perception_model.cpp, with the same
+parameter names, so `export_safetensors` writes a file the C++ side loads as it is:
+
+    encoder: PointPillars (Lang et al. 2019) pillar feature net -> scatter -> BEV backbone -> F
+    decoder: CenterPoint-style (Yin et al. 2021) shared 3x3 conv -> heatmap (3) + regression (24)
+    fusion:  per-location multi-head attention with confidence weights + feed-forward (Eq. 9)
+
+Maps are NCHW inside PyTorch (its native layout); the C++ graph is channels-last, and the
+parity tools transpose at the boundary. Points are grouped into pillars exactly as
+kernels/src/pillars.cpp does (float32 cell arithmetic, first max_points_per_pillar points of a
+pillar, pillars in order of first appearance, at most max_pillars), so both sides see the
+same pillars.
+
+Regression channels per class c at [8c, 8c + 8): dx, dy (centre offset inside the cell, in
+cells), z (m), log l, log w, log h (m), sin yaw, cos yaw (kernels/include/s2d/kernels/detection.hpp;
+the paper's Eq. 2 says 8 per class without naming them: these are CenterPoint's).
+"""
+
+import math
+import os
+import sys
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import s2d_safetensors  # noqa: E402
+
+CLASSES = ("vehicle", "bicycle", "pedestrian")
+BOX_CHANNELS = 8
+BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
+
+# The same table as runtime/src/perception/profile.cpp (init refuses a weights file whose
+# metadata names another profile; shapes are checked tensor by tensor).
+_DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
+                cell=0.25, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
+                feature_channels=32, down_channels=64, down_blocks=1, head_channels=32, attention_heads=1,
+                attention_projections=False, ffn_channels=64, max_candidates=256, max_detections=128, min_score=0.1, nms_iou=0.1)
+PROFILES = {
+    "default": _DEFAULT,
+    "paper": dict(_DEFAULT, name="paper", cell=0.125, max_pillars=40000, pillar_channels=64, feature_channels=64,
+                  down_channels=128, head_channels=64, attention_projections=True, ffn_channels=128),
+}
+
+
+def grid_shape(profile):
+    f32 = lambda v: torch.tensor(v, dtype=torch.float32)  # noqa: E731
+    cols = int(torch.round((f32(profile["x_max"]) - f32(profile["x_min"])) / f32(profile["cell"])))
+    rows = int(torch.round((f32(profile["y_max"]) - f32(profile["y_min"])) / f32(profile["cell"])))
+    return rows, cols
+
+
+def _axis_index(v, lo, hi, cell, count):
+    lo, cell = torch.tensor(lo, dtype=torch.float32), torch.tensor(cell, dtype=torch.float32)
+    top = torch.minimum(torch.tensor(hi, dtype=torch.float32), lo + torch.tensor(float(count)) * cell)
+    inside = (v >= lo) & (v < top)
+    idx = ((v - lo) / cell).clamp(min=0).to(torch.int64).clamp(max=count - 1)
+    return idx, inside
+
+
+def group_points(profile, points):
+    """points (N, 4) float32 -> (pillar_points (P, M, 4), counts (P,), cells (P,)) as the C++ kernel."""
+    rows, cols = grid_shape(profile)
+    m, max_pillars = profile["max_points_per_pillar"], profile["max_pillars"]
+    points = points.to(torch.float32)
+    col, in_x = _axis_index(points[:, 0], profile["x_min"], profile["x_max"], profile["cell"], cols)
+    row, in_y = _axis_index(points[:, 1], profile["y_min"], profile["y_max"], profile["cell"], rows)
+    z = points[:, 2]
+    keep = in_x & in_y & (z >= profile["z_min"]) & (z < profile["z_max"]) & torch.isfinite(points[:, 3])
+    idx = torch.nonzero(keep).squeeze(1)
+    cell = (row * cols + col)[idx]
+    # Pillars in order of first appearance, at most max_pillars of them.
+    uniq, inverse, group_sizes = torch.unique(cell, return_inverse=True, return_counts=True)
+    _, by_cell = torch.sort(inverse, stable=True)  # stable: a group's first entry is its first point
+    first = by_cell[torch.cumsum(group_sizes, 0) - group_sizes]
+    order = torch.argsort(first)
+    rank_of_uniq = torch.empty_like(order)
+    rank_of_uniq[order] = torch.arange(order.numel())
+    pillar = rank_of_uniq[inverse]
+    # Slot of each point inside its pillar: its rank among the pillar's points in sweep order.
+    sorted_pillar, perm = torch.sort(pillar, stable=True)
+    starts = torch.searchsorted(sorted_pillar, sorted_pillar, right=False)
+    slot = torch.empty_like(pillar)
+    slot[perm] = torch.arange(pillar.numel()) - starts
+    ok = (pillar < max_pillars) & (slot < m)
+    n_pillars = min(int(order.numel()), max_pillars)
+    out = torch.zeros(n_pillars, m, 4, dtype=torch.float32)
+    out[pillar[ok], slot[ok]] = points[idx[ok]]
+    counts = torch.zeros(n_pillars, dtype=torch.int64).index_add_(0, pillar[ok], torch.ones_like(pillar[ok]))
+    cells = uniq[order[:n_pillars]]
+    return out, counts, cells
+
+
+def decorate(profile, pillar_points, counts, cells):
+    """The 10 PointPillars features per slot, zero for empty slots (pillars.hpp)."""
+    rows, cols = grid_shape(profile)
+    m = pillar_points.shape[1]
+    mask = (torch.arange(m).unsqueeze(0) < counts.unsqueeze(1)).unsqueeze(2).float()
+    xyz = pillar_points[:, :, :3]
+    mean = (xyz * mask).sum(1, keepdim=True) / counts.clamp(min=1).view(-1, 1, 1).float()
+    cell = torch.tensor(profile["cell"], dtype=torch.float32)
+    cx = torch.tensor(profile["x_min"], dtype=torch.float32) + ((cells % cols).float() + 0.5) * cell
+    cy = torch.tensor(profile["y_min"], dtype=torch.float32) + ((cells // cols).float() + 0.5) * cell
+    z_min, z_max = torch.tensor(profile["z_min"]), torch.tensor(profile["z_max"])
+    cz = (z_min + 0.5 * (z_max - z_min)).expand_as(cx)
+    centre = torch.stack([cx, cy, cz], 1).unsqueeze(1)
+    feats = torch.cat([pillar_points, xyz - mean, xyz - centre], 2)
+    return feats * mask
+
+
+class ConvBnRelu(nn.Module):
+    def __init__(self, cin, cout, k, stride=1):
+        super().__init__()
+        self.conv = nn.Conv2d(cin, cout, k, stride=stride, padding=k // 2, bias=False)
+        self.bn = nn.BatchNorm2d(cout, eps=BN_EPS)
+
+    def forward(self, x):
+        return F.relu(self.bn(self.conv(x)))
+
+
+class DeconvBnRelu(nn.Module):
+    def __init__(self, cin, cout):
+        super().__init__()
+        self.conv = nn.ConvTranspose2d(cin, cout, 2, stride=2, bias=False)
+        self.bn = nn.BatchNorm2d(cout, eps=BN_EPS)
+
+    def forward(self, x):
+        return F.relu(self.bn(self.conv(x)))
+
+
+class PillarFeatureNet(nn.Module):
+    def __init__(self, channels):
+        super().__init__()
+        self.linear = nn.Linear(10, channels, bias=False)
+        self.bn = nn.BatchNorm1d(channels, eps=BN_EPS)
+
+    def forward(self, feats):  # (P, M, 10) -> (P, C)
+        p, m, _ = feats.shape
+        y = self.bn(self.linear(feats.reshape(p * m, 10))).reshape(p, m, -1)
+        return F.relu(y).max(1).values
+
+
+class Backbone(nn.Module):
+    def __init__(self, pr):
+        super().__init__()
+        P, D, B = pr["pillar_channels"], pr["feature_channels"], pr["down_channels"]
+        self.conv0 = ConvBnRelu(P, D, 3)
+        for k in range(1 + pr["down_blocks"]):
+            setattr(self, f"down{k}", ConvBnRelu(D if k == 0 else B, B, 3, stride=2 if k == 0 else 1))
+        self.down_count = 1 + pr["down_blocks"]
+        self.up = DeconvBnRelu(B, D)
+        self.merge = ConvBnRelu(2 * D, D, 1)
+
+    def forward(self, canvas):
+        c0 = self.conv0(canvas)
+        x = c0
+        for k in range(self.down_count):
+            x = getattr(self, f"down{k}")(x)
+        return self.merge(torch.cat([c0, self.up(x)], 1))
+
+
+class Decoder(nn.Module):
+    def __init__(self, pr):
+        super().__init__()
+        self.shared = ConvBnRelu(pr["feature_channels"], pr["head_channels"], 3)
+        self.heatmap = nn.Conv2d(pr["head_channels"], len(CLASSES), 1)
+        self.regression = nn.Conv2d(pr["head_channels"], BOX_CHANNELS * len(CLASSES), 1)
+        nn.init.constant_(self.heatmap.bias, -2.19)  # CenterPoint's prior: sigmoid = 0.1
+
+    def forward(self, f):
+        s = self.shared(f)
+        return self.heatmap(s), self.regression(s)
+
+
+class _Projections(nn.Module):
+    """nn.MultiheadAttention's parameters under its names (in_proj_weight, out_proj.weight)."""
+
+    def __init__(self, d):
+        super().__init__()
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * d, d))
+        self.in_proj_bias = nn.Parameter(torch.zeros(3 * d))
+        self.out_proj = nn.Linear(d, d)
+        nn.init.xavier_uniform_(self.in_proj_weight)
+
+
+class Fusion(nn.Module):
+    """Eq. 9: A = MHA(F_0; F_j) with the softmax weights of agent j scaled by Conf_j (not
+    renormalised, as kernels/include/s2d/kernels/attention.hpp), then A + FFN(A)."""
+
+    def __init__(self, pr):
+        super().__init__()
+        d = pr["feature_channels"]
+        self.heads = pr["attention_heads"]
+        if pr["attention_projections"]:
+            self.attention = _Projections(d)
+        else:
+            self.attention = None  # Where2Comm's AttentionFusion: q = k = v = the features
+        self.ffn1 = nn.Conv2d(d, pr["ffn_channels"], 1)
+        self.ffn2 = nn.Conv2d(pr["ffn_channels"], d, 1)
+
+    def forward(self, feats, conf=None):
+        """feats (A, D, H, W), agent 0 the ego; conf (A, 1, H, W) or None -> (1, D, H, W)."""
+        a, d, h, w = feats.shape
+        x = feats.permute(0, 2, 3, 1).reshape(a, h * w, d)
+        hd = d // self.heads
+        if self.attention is not None:
+            wq, wk, wv = self.attention.in_proj_weight.split(d)
+            bq, bk, bv = self.attention.in_proj_bias.split(d)
+            q = F.linear(x[0], wq, bq).view(h * w, self.heads, hd)
+            k = F.linear(x, wk, bk).view(a, h * w, self.heads, hd)
+            v = F.linear(x, wv, bv).view(a, h * w, self.heads, hd)
+        else:
+            q = x[0].view(h * w, self.heads, hd)
+            k = v = x.view(a, h * w, self.heads, hd)
+        scores = torch.einsum("chd,achd->cha", q, k) / math.sqrt(hd)
+        weights = torch.softmax(scores, dim=-1)
+        if conf is not None:
+            weights = weights * conf.reshape(a, h * w).t().unsqueeze(1)
+        out = torch.einsum("cha,achd->chd", weights, v).reshape(h * w, d)
+        if self.attention is not None:
+            out = self.attention.out_proj(out)
+        attended = out.t().reshape(1, d, h, w)
+        return attended + self.ffn2(F.relu(self.ffn1(attended)))
+
+
+def max_fusion(feats):
+    return feats.max(0, keepdim=True).values
+
+
+class PerceptionModel(nn.Module):
+    def __init__(self, profile):
+        super().__init__()
+        self.profile = dict(profile)
+        self.rows, self.cols = grid_shape(profile)
+        self.pfn = PillarFeatureNet(profile["pillar_channels"])
+        self.backbone = Backbone(profile)
+        self.decoder = Decoder(profile)
+        self.fusion = Fusion(profile)
+
+    def pillarise(self, points):
+        pp, counts, cells = group_points(self.profile, points)
+        return decorate(self.profile, pp, counts, cells), cells
+
+    def encode_pillars(self, feats_list, cells_list):
+        """Batched: lists of decorated pillars and their cells -> F (N, D, H, W)."""
+        p = self.profile["pillar_channels"]
+        canvases = []
+        for feats, cells in zip(feats_list, cells_list):
+            canvas = torch.zeros(p, self.rows * self.cols, dtype=torch.float32)
+            if feats.shape[0]:
+                canvas[:, cells] = self.pfn(feats).t()
+            canvases.append(canvas.view(p, self.rows, self.cols))
+        return self.backbone(torch.stack(canvases))
+
+    def encode(self, points):
+        feats, cells = self.pillarise(points)
+        return self.encode_pillars([feats], [cells])
+
+    def decode(self, f):
+        return self.decoder(f)
+
+
+def confidence_map(heatmap_logits, sigma=1.0):
+    """Eq. 3 as Where2Comm: Gaussian5(max_c sigmoid(H)), kernel exp(-r^2 / 2 s^2) / (2 pi s)."""
+    r = torch.arange(-2, 3, dtype=torch.float32)
+    yy, xx = torch.meshgrid(r, r, indexing="ij")
+    kernel = torch.exp(-(xx ** 2 + yy ** 2) / (2 * sigma ** 2)) / (2 * math.pi * sigma)
+    c = torch.sigmoid(heatmap_logits).max(1, keepdim=True).values
+    return F.conv2d(c, kernel.view(1, 1, 5, 5), padding=2)
+
+
+def randomise(model, seed):
+    """Untrained but non-trivial weights (for parity and timing): every parameter and batch-norm
+    statistic drawn from a seeded generator, scaled so activations keep their magnitude."""
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for name, t in list(model.named_parameters()) + list(model.named_buffers()):
+            if name.endswith("num_batches_tracked"):
+                continue
+            if name.endswith("running_var"):
+                t.copy_(torch.rand(t.shape, generator=g) * 0.5 + 0.5)
+            elif name.endswith("running_mean") or name.endswith("bias"):
+                t.copy_((torch.rand(t.shape, generator=g) - 0.5) * 0.2)
+            elif name.endswith("bn.weight"):
+                t.copy_(torch.rand(t.shape, generator=g) * 0.5 + 0.75)
+            else:
+                fan_in = t[0].numel() if t.dim() > 1 else t.numel()
+                if "up.conv" in name:
+                    fan_in = t.shape[0]
+                bound = math.sqrt(3.0 / fan_in)
+                t.copy_((torch.rand(t.shape, generator=g) * 2 - 1) * bound)
+    return model
+
+
+def state_tensors(model):
+    out = {}
+    for name, t in model.state_dict().items():
+        if name.endswith("num_batches_tracked"):
+            continue
+        t = t.detach().contiguous().float()
+        out[name] = ("F32", list(t.shape), t.numpy().tobytes())
+    return out
+
+
+def export_safetensors(model, path, metadata=None):
+    meta = {"profile": model.profile["name"], "format": "s2d perception weights v1"}
+    meta.update(metadata or {})
+    s2d_safetensors.save(path, state_tensors(model), meta)
+
+
+def load_safetensors(path, profile=None):
+    """A model with the weights of `path` (the C++ loader's file); the profile from its metadata."""
+    tensors, metadata = s2d_safetensors.load(path)
+    name = metadata.get("profile")
+    if profile is None:
+        if name not in PROFILES:
+            raise ValueError(f"{path}: metadata profile {name!r} is not one of {sorted(PROFILES)}")
+        profile = PROFILES[name]
+    elif name != profile["name"]:
+        raise ValueError(f"{path}: weights are for profile {name!r}, not {profile['name']!r}")
+    model = PerceptionModel(profile)
+    state = model.state_dict()
+    for key in state:
+        if key.endswith("num_batches_tracked"):
+            continue
+        if key not in tensors:
+            raise ValueError(f"{path}: missing tensor {key}")
+        dtype, shape, data = tensors[key]
+        if dtype != "F32" or list(shape) != list(state[key].shape):
+            raise ValueError(f"{path}: {key} is {dtype} {shape}, expected F32 {list(state[key].shape)}")
+        state[key] = torch.frombuffer(bytearray(data), dtype=torch.float32).reshape(shape)
+    model.load_state_dict(state)
+    return model
