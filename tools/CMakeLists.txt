@@ -15,7 +15,7 @@ target_link_libraries(s2d-runtime PRIVATE s2d_runtime_app s2d_cli s2d_alloc_hook
 
 # The benchmarks behind `s2d bench kernels`: cases, the machine's limits, and the peers.
 add_library(s2d_bench STATIC bench/cases_core.cpp bench/cases_eigen.cpp bench/cases_lidar.cpp bench/cases_world.cpp bench/cases_pillars.cpp
-  bench/cases_tail.cpp
+  bench/cases_tail.cpp bench/perception_bench.cpp
   bench/harness.cpp bench/kernel_bench.cpp bench/sil_bench.cpp
   bench/machine_limits.cpp)
 target_include_directories(s2d_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

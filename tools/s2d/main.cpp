@@ -9,6 +9,7 @@
 
 #include "app/runtime_app.hpp"
 #include "bench/kernel_bench.hpp"
+#include "bench/perception_bench.hpp"
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
 #include "s2d/can_commands.hpp"
@@ -124,6 +125,25 @@ int bench_sil(int argc, const char* const* argv) {
   return tools::bench::run_sil_bench(options);
 }
 
+int bench_perception(int argc, const char* const* argv) {
+  tools::bench::PerceptionBenchOptions options;
+  std::vector<std::string> profiles;
+  bool no_peer = false;
+  tools::ArgParser parser("s2d bench perception",
+                          "Times the perception graph on one thread: encoder + decoder of one frame and the fusion of\n"
+                          "4 supporters, per profile (default and paper), with random (untrained) weights, and the\n"
+                          "PyTorch mirror on the same sweep and weights in the same run.");
+  parser.text_list("profile", "NAME", "profile to time (default and paper when none is given)", &profiles);
+  parser.flag("no-peer", "do not time the PyTorch mirror", &no_peer);
+  parser.choice("variant", {"auto", "scalar", "avx2", "avx512", "neon"}, "kernel variant (default auto)", &options.variant);
+  parser.text("json", "PATH", "write the records as JSON ('-' for stdout; the table then goes to stderr)",
+              &options.json_path);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  if (!profiles.empty()) options.profiles = profiles;
+  options.peer = !no_peer;
+  return tools::bench::run_perception_bench(options);
+}
+
 struct Command {
   const char* group;
   const char* name;
@@ -135,6 +155,7 @@ constexpr Command kCommands[] = {
     {"config", "check", "validate a runtime configuration file", config_check},
     {"bench", "cycle", "lockstep timing of the whole cycle over recorded scans", bench_cycle},
     {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
+    {"bench", "perception", "perception graph (encode, decode, fusion) against the PyTorch mirror", bench_perception},
     {"bench", "sil", "speed of the SIL harness (LiDAR sweep, world step)", bench_sil},
     {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
     {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
