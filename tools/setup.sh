@@ -13,7 +13,7 @@ packages=(
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   # PyTorch for parity tests, peers and training (Debian's interpreter at /usr/bin/python3);
   # OpenBLAS so torch does not fall back to the reference BLAS; jemalloc for warm peers
-  python3-torch python3-numpy libopenblas0-pthread libjemalloc2
+  python3-torch python3-numpy python3-tqdm libopenblas0-pthread libjemalloc2
   # CAN: the independent decoder of the codec test (python-can reads candump logs, canmatrix
   # the DBC) and the safety gate's line-coverage check
   python3-can python3-canmatrix gcovr
