@@ -56,6 +56,11 @@ contains err "missing argument FILE"
 expect 2 1 "$bin/s2d" bench cycle --cycles 0 --config x.yaml
 contains err "outside \[1,"
 expect 0 0 "$bin/s2d" config check --help
+expect 2 1 "$bin/s2d" bench perception --profile huge --no-peer
+contains err "perception profile 'huge' is not known"
+expect 2 1 "$bin/s2d" bench perception --profile
+contains err "--profile needs a value"
+expect 0 0 "$bin/s2d" bench perception --help
 
 expect 0 0 "$bin/s2d" config check "$src/runtime/config/runtime.yaml"
 contains out "valid"

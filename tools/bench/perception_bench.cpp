@@ -111,7 +111,8 @@ json record(const rp::PerceptionProfile& p, const char* stage, const char* varia
             {"ms", ms},
             {"weights", "random (untrained)"},
             {"points", points},
-            {"pillars", t.pillars}};
+            {"pillars", t.pillars},
+            {"arena_mib", static_cast<double>(rp::arena_bytes_for(p)) / (1 << 20)}};
   if (std::string(stage).find("fusion") != std::string::npos) r["supporters"] = kSupporters;
   if (peer.is_object() && peer.contains(peer_key)) {
     const double peer_ms = peer[peer_key].get<double>();
@@ -127,8 +128,17 @@ json record(const rp::PerceptionProfile& p, const char* stage, const char* varia
 int run_perception_bench(const PerceptionBenchOptions& options) {
   auto variant = kernels::parse_variant(options.variant);
   if (!variant) {
-    std::fprintf(stderr, "%s\n", variant.error().message.c_str());
+    std::fprintf(stderr, "s2d bench perception: %s\n", variant.error().message.c_str());
     return 2;
+  }
+  std::vector<rp::PerceptionProfile> profiles;
+  for (const std::string& name : options.profiles) {
+    auto profile = rp::find_profile(name);
+    if (!profile) {
+      std::fprintf(stderr, "s2d bench perception: %s\n", profile.error().message.c_str());
+      return 2;
+    }
+    profiles.push_back(*profile);
   }
   const kernels::KernelTable& table = kernels::kernel_table(*variant);
   const std::filesystem::path dir =
@@ -146,12 +156,9 @@ int run_perception_bench(const PerceptionBenchOptions& options) {
   json records = json::array();
   std::FILE* table_out = options.json_path == "-" ? stderr : stdout;
   std::fprintf(table_out, "%-38s %-12s %9s %9s %8s\n", "case", "shape", "ms", "torch ms", "speedup");
-  for (const std::string& name : options.profiles) {
-    auto profile = rp::find_profile(name);
-    if (!profile) {
-      std::fprintf(stderr, "%s\n", profile.error().message.c_str());
-      return 2;
-    }
+  for (const rp::PerceptionProfile& p : profiles) {
+    const rp::PerceptionProfile* profile = &p;
+    const std::string name(p.name);
     const std::string weights = (dir / (name + "_random.safetensors")).string();
     if (auto written = rp::write_random_weights(*profile, weights, 1); !written) {
       std::fprintf(stderr, "%s\n", written.error().message.c_str());

@@ -32,7 +32,12 @@ class WeightReader {
   Expected<std::span<const float>, InitError> get(const std::string& name, const std::array<std::int64_t, Rank>& shape) {
     auto view = file_.f32<Rank>(name, shape);
     if (!view) return unexpected(view.error());
-    return std::span<const float>(view->data(), static_cast<std::size_t>(view->size()));
+    const std::span<const float> values(view->data(), static_cast<std::size_t>(view->size()));
+    // A NaN weight would make every downstream map NaN without any error: refuse it here.
+    for (float v : values) {
+      if (!std::isfinite(v)) return unexpected(InitError{file_.path() + ": " + name + ": a value is not finite"});
+    }
+    return values;
   }
 
   // nn.BatchNorm2d's four tensors under `prefix`.
@@ -143,6 +148,9 @@ struct PerceptionModel::Layers {
       return unexpected(InitError{"perception: arena too small for the pillar feature net"});
     }
     for (std::size_t c = 0; c < static_cast<std::size_t>(P); ++c) {
+      if (!(bn->var[c] + bn->eps > 0.0F)) {
+        return unexpected(InitError{w.file().path() + ": pfn.bn.running_var: variance + eps must be positive"});
+      }
       const float s = bn->gamma[c] / std::sqrt(bn->var[c] + bn->eps);
       for (std::size_t i = 0; i < kernels::kPillarFeatures; ++i) {
         m.pfn_weight_[c * kernels::kPillarFeatures + i] = (*weight)[c * kernels::kPillarFeatures + i] * s;

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <random>
@@ -41,6 +42,7 @@ PerceptionProfile tiny_profile() {
 struct Edit {
   std::string drop;      // leave this tensor out
   std::string reshape;   // give this tensor one more element along its first axis
+  std::string poison;    // put a NaN into this tensor
   std::string profile;   // metadata profile name (empty: the profile's own)
 };
 
@@ -62,6 +64,7 @@ std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {
     std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
     const bool variance = spec.name.ends_with("running_var");
     for (float& v : values) v = variance ? 1.0F + uniform(rng) : uniform(rng);
+    if (spec.name == edit.poison) values.back() = std::nanf("");
     tensors.push_back({spec.name, DType::kF32, spec.shape,
                        std::as_bytes(std::span<const float>(values.data(), values.size()))});
   }
@@ -116,15 +119,18 @@ TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
 
 TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
   const PerceptionProfile p = tiny_profile();
-  for (const Edit& edit : {Edit{"backbone.down1.bn.running_var", "", ""}, Edit{"", "decoder.heatmap.weight", ""},
-                           Edit{"", "", "paper"}}) {
+  for (const Edit& edit : {Edit{"backbone.down1.bn.running_var", "", "", ""}, Edit{"", "decoder.heatmap.weight", "", ""},
+                           Edit{"", "", "fusion.ffn1.weight", ""}, Edit{"", "", "", "paper"}}) {
     auto arena = platform::Arena::create(arena_bytes_for(p));
     ASSERT_TRUE(arena.has_value());
     auto model = create(p, write_weights(p, edit), *arena);
     ASSERT_FALSE(model.has_value());
     const std::string& message = model.error().message;
     EXPECT_NE(message.find(".safetensors"), std::string::npos) << message;
-    const std::string& named = !edit.drop.empty() ? edit.drop : !edit.reshape.empty() ? edit.reshape : edit.profile;
+    const std::string& named = !edit.drop.empty()      ? edit.drop
+                               : !edit.reshape.empty() ? edit.reshape
+                               : !edit.poison.empty()  ? edit.poison
+                                                       : edit.profile;
     EXPECT_NE(message.find(named), std::string::npos) << message;
   }
 }
