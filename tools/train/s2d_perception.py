@@ -47,6 +47,16 @@ PROFILES = {
 }
 
 
+def profile_signature(profile):
+    """The line runtime/src/perception/profile.cpp's profile_signature() writes (%g numbers)."""
+    g = lambda v: f"{float(torch.tensor(v, dtype=torch.float32)):g}"  # noqa: E731 (C++ prints the float32)
+    p = profile
+    return (f"grid {g(p['x_min'])} {g(p['x_max'])} {g(p['y_min'])} {g(p['y_max'])} {g(p['z_min'])} {g(p['z_max'])} "
+            f"{g(p['cell'])} P {p['pillar_channels']} D {p['feature_channels']} B {p['down_channels']} "
+            f"blocks {p['down_blocks']} Hc {p['head_channels']} heads {p['attention_heads']} "
+            f"proj {int(p['attention_projections'])} F {p['ffn_channels']}")
+
+
 def grid_shape(profile):
     f32 = lambda v: torch.tensor(v, dtype=torch.float32)  # noqa: E731
     cols = int(torch.round((f32(profile["x_max"]) - f32(profile["x_min"])) / f32(profile["cell"])))
@@ -307,7 +317,8 @@ def state_tensors(model):
 
 
 def export_safetensors(model, path, metadata=None):
-    meta = {"profile": model.profile["name"], "format": "s2d perception weights v1"}
+    meta = {"profile": model.profile["name"], "geometry": profile_signature(model.profile),
+            "format": "s2d perception weights v1"}
     meta.update(metadata or {})
     s2d_safetensors.save(path, state_tensors(model), meta)
 
@@ -322,6 +333,8 @@ def load_safetensors(path, profile=None):
         profile = PROFILES[name]
     elif name != profile["name"]:
         raise ValueError(f"{path}: weights are for profile {name!r}, not {profile['name']!r}")
+    if metadata.get("geometry") != profile_signature(profile):
+        raise ValueError(f"{path}: geometry {metadata.get('geometry')!r}, profile is {profile_signature(profile)!r}")
     model = PerceptionModel(profile)
     state = model.state_dict()
     for key in state:

@@ -296,6 +296,7 @@ Expected<void, InitError> write_random_weights(const PerceptionProfile& profile,
   }
   return write_safetensors(path, tensors,
                            {{"profile", std::string(profile.name)},
+                            {"geometry", profile_signature(profile)},
                             {"note", "untrained: random weights (write_random_weights), for timing and tests only"},
                             {"seed", std::to_string(seed)}});
 }
@@ -329,6 +330,23 @@ Expected<PerceptionModel, InitError> PerceptionModel::create(const PerceptionPro
     return unexpected(InitError{weights.path() + ": weights are for profile '" +
                                 (named == meta.end() ? std::string("(none)") : named->second) + "', not '" +
                                 std::string(profile.name) + "' (metadata key 'profile')"});
+  }
+  const auto geometry = meta.find("geometry");
+  if (geometry == meta.end() || geometry->second != profile_signature(profile)) {
+    return unexpected(InitError{weights.path() + ": metadata 'geometry' is '" +
+                                (geometry == meta.end() ? std::string("(none)") : geometry->second) +
+                                "', profile '" + std::string(profile.name) + "' is '" + profile_signature(profile) + "'"});
+  }
+  // Every tensor must be one the graph reads: a left-over layer means the file was made for
+  // another architecture, however its metadata reads.
+  const std::vector<WeightSpec> specs = weight_specs(profile);
+  if (weights.tensor_count() != specs.size()) {
+    for (const TensorInfo& t : weights.tensors()) {
+      if (std::none_of(specs.begin(), specs.end(), [&](const WeightSpec& s) { return s.name == t.name; })) {
+        return unexpected(InitError{weights.path() + ": tensor " + t.name + " is not a weight of profile '" +
+                                    std::string(profile.name) + "'"});
+      }
+    }
   }
   PerceptionModel m;
   m.profile_ = profile;

@@ -1,5 +1,6 @@
 #include "s2d/runtime/perception/profile.hpp"
 
+#include <cstdio>
 #include <string>
 
 #include "s2d/kernels/attention.hpp"
@@ -67,6 +68,16 @@ platform::Expected<PerceptionProfile, InitError> find_profile(std::string_view n
   if (name == kDefault.name) return kDefault;
   if (name == kPaper.name) return kPaper;
   return unexpected(InitError{"perception profile '" + std::string(name) + "' is not known (default, paper)"});
+}
+
+std::string profile_signature(const PerceptionProfile& p) {
+  char line[256];
+  const auto g = [](float v) { return static_cast<double>(v); };
+  std::snprintf(line, sizeof line, "grid %g %g %g %g %g %g %g P %d D %d B %d blocks %d Hc %d heads %d proj %d F %d",
+                g(p.grid.x_min), g(p.grid.x_max), g(p.grid.y_min), g(p.grid.y_max), g(p.grid.z_min), g(p.grid.z_max),
+                g(p.grid.cell), p.pillar_channels, p.feature_channels, p.down_channels, p.down_blocks, p.head_channels,
+                p.attention_heads, p.attention_projections ? 1 : 0, p.ffn_channels);
+  return line;
 }
 
 platform::Expected<void, InitError> validate(const PerceptionProfile& p) {

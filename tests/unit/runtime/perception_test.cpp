@@ -39,11 +39,18 @@ PerceptionProfile tiny_profile() {
   return p;
 }
 
+// One thing wrong with a weights file, about the tensor (or profile) `name`.
 struct Edit {
-  std::string drop;      // leave this tensor out
-  std::string reshape;   // give this tensor one more element along its first axis
-  std::string poison;    // put a NaN into this tensor
-  std::string profile;   // metadata profile name (empty: the profile's own)
+  enum Kind : std::uint8_t {
+    kNone,
+    kDrop,     // leave the tensor out
+    kReshape,  // one more element along its first axis
+    kPoison,   // a NaN in it
+    kExtra,    // a tensor the graph does not read
+    kProfile,  // metadata profile name
+  };
+  Kind kind = kNone;
+  std::string name;
 };
 
 std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {}) {
@@ -57,19 +64,20 @@ std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {
   std::vector<std::vector<float>> storage;
   std::vector<TensorToWrite> tensors;
   for (WeightSpec spec : weight_specs(profile)) {
-    if (spec.name == edit.drop) continue;
-    if (spec.name == edit.reshape) spec.shape[0] += 1;
+    if (edit.kind == Edit::kDrop && spec.name == edit.name) continue;
+    if (edit.kind == Edit::kReshape && spec.name == edit.name) spec.shape[0] += 1;
     std::int64_t n = 1;
     for (std::int64_t e : spec.shape) n *= e;
     std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
     const bool variance = spec.name.ends_with("running_var");
     for (float& v : values) v = variance ? 1.0F + uniform(rng) : uniform(rng);
-    if (spec.name == edit.poison) values.back() = std::nanf("");
+    if (edit.kind == Edit::kPoison && spec.name == edit.name) values.back() = std::nanf("");
     tensors.push_back({spec.name, DType::kF32, spec.shape,
                        std::as_bytes(std::span<const float>(values.data(), values.size()))});
   }
-  const std::string name = edit.profile.empty() ? std::string(profile.name) : edit.profile;
-  auto written = write_safetensors(path, tensors, {{"profile", name}});
+  const std::string name = edit.kind == Edit::kProfile ? edit.name : std::string(profile.name);
+  if (edit.kind == Edit::kExtra) tensors.push_back({edit.name, DType::kF32, {1}, tensors.back().data.first(4)});
+  auto written = write_safetensors(path, tensors, {{"profile", name}, {"geometry", profile_signature(profile)}});
   EXPECT_TRUE(written.has_value()) << written.error().message;
   return path;
 }
@@ -105,6 +113,8 @@ TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   PerceptionProfile odd = default_profile();
   odd.grid.x_max = 36.25F;  // 289 columns
   EXPECT_FALSE(validate(odd).has_value());
+  EXPECT_EQ(profile_signature(default_profile()),
+            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj 0 F 64");
 }
 
 TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
@@ -119,19 +129,17 @@ TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
 
 TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
   const PerceptionProfile p = tiny_profile();
-  for (const Edit& edit : {Edit{"backbone.down1.bn.running_var", "", "", ""}, Edit{"", "decoder.heatmap.weight", "", ""},
-                           Edit{"", "", "fusion.ffn1.weight", ""}, Edit{"", "", "", "paper"}}) {
+  const Edit edits[] = {{Edit::kDrop, "backbone.down1.bn.running_var"}, {Edit::kReshape, "decoder.heatmap.weight"},
+                        {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, "backbone.down2.conv.weight"},
+                        {Edit::kProfile, "paper"}};
+  for (const Edit& edit : edits) {
     auto arena = platform::Arena::create(arena_bytes_for(p));
     ASSERT_TRUE(arena.has_value());
     auto model = create(p, write_weights(p, edit), *arena);
     ASSERT_FALSE(model.has_value());
     const std::string& message = model.error().message;
     EXPECT_NE(message.find(".safetensors"), std::string::npos) << message;
-    const std::string& named = !edit.drop.empty()      ? edit.drop
-                               : !edit.reshape.empty() ? edit.reshape
-                               : !edit.poison.empty()  ? edit.poison
-                                                       : edit.profile;
-    EXPECT_NE(message.find(named), std::string::npos) << message;
+    EXPECT_NE(message.find(edit.name), std::string::npos) << message;
   }
 }
 

@@ -9,6 +9,7 @@
 // encoder and decoder of one frame run in about 20 ms on one core (docs/architecture.md,
 // "Perception").
 
+#include <string>
 #include <string_view>
 
 #include "s2d/kernels/pillars.hpp"
@@ -46,6 +47,13 @@ struct PerceptionProfile {
 
 // "paper" or "default".
 [[nodiscard]] platform::Expected<PerceptionProfile, platform::InitError> find_profile(std::string_view name);
+
+// What a weights file must have been made for, as one line: the grid's box and cell and
+// every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
+// proj 0 F 64"). The PyTorch mirror writes the same line (profile_signature() in
+// tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
+// tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
+[[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
 
 // Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
 // stage and its transposed convolution must give back H x W), channel counts the kernels
