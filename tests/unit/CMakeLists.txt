@@ -159,3 +159,22 @@ s2d_add_test(v2x_security_tests
   LABELS v2x dds security)
 target_compile_definitions(v2x_security_tests PRIVATE S2D_SECURE_PEER="$<TARGET_FILE:v2x_secure_peer>")
 add_dependencies(v2x_security_tests v2x_secure_peer)
+
+# The perception graph (runtime/perception/): its plumbing on a small profile, and parity
+# with the PyTorch mirror on the default profile with random, untrained weights written by
+# tools/parity/gen_perception.py (a setup test, as the kernels' parity data).
+s2d_add_test(perception_unit_tests
+  SOURCES runtime/perception_test.cpp
+  LIBS s2d_runtime
+  LABELS unit runtime perception)
+set(S2D_PERCEPTION_PARITY_DIR ${CMAKE_CURRENT_BINARY_DIR}/parity/perception)
+add_test(NAME perception_parity_data
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/parity/gen_perception.py --out ${S2D_PERCEPTION_PARITY_DIR})
+set_tests_properties(perception_parity_data PROPERTIES LABELS "parity;perception" FIXTURES_SETUP perception_parity)
+s2d_add_test(perception_parity_tests
+  SOURCES runtime/perception_parity_test.cpp
+  LIBS s2d_runtime
+  LABELS unit parity perception)
+set_tests_properties(perception_parity_tests PROPERTIES FIXTURES_REQUIRED perception_parity)
+set_property(TEST perception_parity_tests APPEND PROPERTY ENVIRONMENT
+  "S2D_PERCEPTION_PARITY_DIR=${S2D_PERCEPTION_PARITY_DIR}")
