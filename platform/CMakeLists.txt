@@ -5,6 +5,7 @@ s2d_add_library(s2d_platform
     src/clock.cpp
     src/log.cpp
     src/periodic_timer.cpp
+    src/random.cpp
     src/realtime.cpp
     src/status.cpp
   PUBLIC_DEPS Threads::Threads)

@@ -13,7 +13,6 @@ s2d_add_library(s2d_sim_harness
     src/localisation.cpp
     src/metrics.cpp
     src/path_corridor.cpp
-    src/random.cpp
     src/render.cpp
     src/right_of_way.cpp
     src/scenario.cpp

@@ -6,23 +6,7 @@
 set -u
 s2d="$1/s2d"
 src="$2"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-expect() {  # expect CODE STDERR_LINES CMD...
-  local code="$1" lines="$2"
-  shift 2
-  "$@" >"$work/out" 2>"$work/err"
-  local got=$?
-  [ "$got" -eq "$code" ] || fail "$* -> exit $got, expected $code: $(head -3 "$work/err")"
-  if [ "$lines" != "-" ]; then
-    local n
-    n=$(wc -l <"$work/err")
-    [ "$n" -eq "$lines" ] || fail "$* -> $n stderr lines, expected $lines: $(cat "$work/err")"
-  fi
-}
-contains() { grep -q -- "$2" "$work/$1" || fail "expected '$2' in $1: $(head -5 "$work/$1")"; }
+source "$(dirname "${BASH_SOURCE[0]}")/../support/cli_checks.sh"
 
 expect 0 0 "$s2d" can encode --steer -0.25 --throttle 0.5 --brake 0 --counter 3
 # Bytes computed by hand from the DBC (the codec's unit test checks the same frame).

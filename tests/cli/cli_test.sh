@@ -7,26 +7,7 @@
 set -u
 bin="$1"
 src="$2"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-
-# expect CODE LINES CMD...: exit code CODE; LINES = number of stderr lines, or - for any
-expect() {
-  local code="$1" lines="$2"
-  shift 2
-  "$@" >"$work/out" 2>"$work/err"
-  local got=$?
-  [ "$got" -eq "$code" ] || fail "$* -> exit $got, expected $code: $(head -3 "$work/err")"
-  if [ "$lines" != "-" ]; then
-    local n
-    n=$(wc -l <"$work/err")
-    [ "$n" -eq "$lines" ] || fail "$* -> $n stderr lines, expected $lines: $(cat "$work/err")"
-  fi
-}
-contains() { grep -q -- "$2" "$work/$1" || fail "expected '$2' in $1: $(head -5 "$work/$1")"; }
+source "$(dirname "${BASH_SOURCE[0]}")/../support/cli_checks.sh"
 
 for exe in "$bin/s2d" "$bin/s2d-runtime"; do
   expect 0 0 "$exe" --help

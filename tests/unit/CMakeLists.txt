@@ -5,6 +5,7 @@ s2d_add_test(platform_unit_tests
     platform/log_test.cpp
     platform/mailbox_test.cpp
     platform/periodic_timer_test.cpp
+    platform/random_test.cpp
     platform/realtime_test.cpp
     platform/spsc_ring_test.cpp
     platform/status_test.cpp
@@ -55,7 +56,6 @@ s2d_add_test(sim_unit_tests
     sim/lidar_test.cpp
     sim/localisation_test.cpp
     sim/metrics_test.cpp
-    sim/random_test.cpp
     sim/render_test.cpp
     sim/road_network_test.cpp
     sim/scenario_test.cpp

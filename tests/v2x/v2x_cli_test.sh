@@ -4,17 +4,9 @@
 #   v2x_cli_test.sh BIN_DIR
 set -u
 s2d="$1/s2d"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+source "$(dirname "${BASH_SOURCE[0]}")/../support/cli_checks.sh"
 
-expect_usage() {
-  "$s2d" "$@" >"$work/out" 2>"$work/err"
-  local got=$?
-  [ "$got" -eq 2 ] || fail "$* -> exit $got, expected 2"
-  [ "$(wc -l <"$work/err")" -eq 1 ] || fail "$* -> stderr not one line: $(cat "$work/err")"
-}
+expect_usage() { expect 2 1 "$s2d" "$@"; }
 
 # 125 000 B at 20 MHz over 100 m, -100 dBm: PL 87.417 dB, SNR 35.583 dB, 4.230 ms.
 "$s2d" v2x latency --model dsrc --bandwidth-mhz 20 --distance-m 100 --bytes 125000 --noise-dbm -100 --json - \

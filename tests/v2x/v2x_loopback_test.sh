@@ -4,10 +4,7 @@
 #   v2x_loopback_test.sh BIN_DIR
 set -u
 s2d="$1/s2d"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+source "$(dirname "${BASH_SOURCE[0]}")/../support/cli_checks.sh"
 
 "$s2d" v2x loopback --bytes 300 --count 100 --json - >"$work/bsm.json" || fail "BSM-sized run failed"
 "$s2d" v2x loopback --bytes 200000 --count 50 --vs-ddsperf --json - >"$work/feat.json" || fail "feature-sized run failed"

@@ -1,7 +1,10 @@
 #include "arg_parser.hpp"
 
+#include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <sstream>
 
 #include "s2d_version.hpp"
@@ -148,6 +151,16 @@ std::string ArgParser::help() const {
 
 std::string version_line(const std::string& program) {
   return program + " " + S2D_VERSION + " (select2drive, " + S2D_BUILD_TYPE + " build)";
+}
+
+bool parse_number(const std::string& text, double& out) {
+  if (text.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v)) return false;
+  out = v;
+  return true;
 }
 
 }  // namespace s2d::tools

@@ -66,4 +66,8 @@ class ArgParser {
 // "s2d 0.1.0 (select2drive, Release build)"
 [[nodiscard]] std::string version_line(const std::string& program);
 
+// A whole-string decimal number; anything else (empty, trailing text, nan, inf) is refused,
+// so a typo never becomes a value (text options whose values are real numbers).
+[[nodiscard]] bool parse_number(const std::string& text, double& out);
+
 }  // namespace s2d::tools

@@ -20,18 +20,6 @@ namespace {
 
 using namespace s2d::drivers::can;
 
-// A whole-string decimal number; anything else (empty, trailing text, nan, inf) is refused,
-// so a typo never becomes a value on the bus.
-bool parse_number(const std::string& text, double& out) {
-  if (text.empty()) return false;
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text.c_str(), &end);
-  if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v)) return false;
-  out = v;
-  return true;
-}
-
 int usage_error(const char* program, const std::string& message) {
   std::fprintf(stderr, "%s: %s\n", program, message.c_str());
   return kExitUsage;

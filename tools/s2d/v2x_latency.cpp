@@ -14,16 +14,6 @@ namespace {
 
 using namespace s2d::runtime::v2x;
 
-bool parse_number(const std::string& text, double& out) {
-  if (text.empty()) return false;
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text.c_str(), &end);
-  if (errno != 0 || end != text.c_str() + text.size() || !std::isfinite(v)) return false;
-  out = v;
-  return true;
-}
-
 struct NumberOption {
   const char* name;
   const std::string* text;

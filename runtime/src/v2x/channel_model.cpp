@@ -2,20 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 
 namespace s2d::runtime::v2x {
 
 namespace {
-
-std::uint64_t splitmix64(std::uint64_t& x) noexcept {
-  std::uint64_t z = (x += 0x9E3779B97F4A7C15ULL);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
-
-constexpr std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
 
 // log10 of a distance below 1 m would make the path loss fall under the 1 m value and
 // the rate grow without bound: two agents are never closer than that.
@@ -47,35 +37,6 @@ void sum(LatencyTerms& t) noexcept {
 
 }  // namespace
 
-ChannelRng::ChannelRng(std::uint64_t seed) noexcept {
-  for (auto& s : s_) s = splitmix64(seed);
-}
-
-std::uint64_t ChannelRng::next() noexcept {
-  const std::uint64_t result = rotl(s_[1] * 5, 7) * 9;
-  const std::uint64_t t = s_[1] << 17;
-  s_[2] ^= s_[0];
-  s_[3] ^= s_[1];
-  s_[1] ^= s_[2];
-  s_[0] ^= s_[3];
-  s_[2] ^= t;
-  s_[3] = rotl(s_[3], 45);
-  return result;
-}
-
-double ChannelRng::uniform01() noexcept { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-
-double ChannelRng::uniform(UniformMs range) noexcept { return range.lo + (range.hi - range.lo) * uniform01(); }
-
-double ChannelRng::normal() noexcept {
-  // Box-Muller; 1 - u keeps the logarithm's argument in (0, 1].
-  const double u = 1.0 - uniform01();
-  const double v = uniform01();
-  return std::sqrt(-2.0 * std::log(u)) * std::cos(2.0 * std::numbers::pi * v);
-}
-
-bool ChannelRng::bernoulli(double p) noexcept { return uniform01() < p; }
-
 double path_loss_db(double distance_m, double carrier_ghz) noexcept {
   return 28.0 + 22.0 * std::log10(std::max(distance_m, kMinDistanceM)) + 20.0 * std::log10(carrier_ghz);
 }
@@ -98,11 +59,11 @@ std::size_t slot_byte_budget(const ChannelParams& params) noexcept {
 LatencyTerms sample_latency(const ChannelParams& params, const MessageContext& message, ChannelRng& rng) noexcept {
   LatencyTerms t;
   // Drawn in a fixed order, whatever the mode, so that one seed gives one sequence.
-  const double extraction = rng.uniform(params.extraction_ms);
-  const double decision = rng.uniform(params.decision_ms);
-  t.asynchrony_ms = rng.uniform(params.asynchrony_ms);
-  t.queueing_ms = rng.uniform(params.queueing_ms);
-  const double noise = rng.uniform(params.noise_dbm);
+  const double extraction = draw(rng, params.extraction_ms);
+  const double decision = draw(rng, params.decision_ms);
+  t.asynchrony_ms = draw(rng, params.asynchrony_ms);
+  t.queueing_ms = draw(rng, params.queueing_ms);
+  const double noise = draw(rng, params.noise_dbm);
   const double jitter = rng.normal();
   t.jitter_ms = params.jitter_sigma_ms * jitter;
   const bool measured = params.stage_times == StageTimes::kMeasured;

@@ -15,6 +15,7 @@
 #include <cstdint>
 
 #include "s2d/platform/clock.hpp"
+#include "s2d/platform/random.hpp"
 
 namespace s2d::runtime::v2x {
 
@@ -71,20 +72,12 @@ struct LatencyTerms {
   double spectral_efficiency = 0.0;  // log2(1 + SNR), bit/s/Hz
 };
 
-// Deterministic generator (xoshiro256**, seeded through splitmix64): the same seed gives the
+// The channel's draws come from the platform's deterministic Rng: the same seed gives the
 // same channel in every run and on every machine.
-class ChannelRng {
- public:
-  explicit ChannelRng(std::uint64_t seed) noexcept;
-  [[nodiscard]] std::uint64_t next() noexcept;
-  [[nodiscard]] double uniform01() noexcept;  // [0, 1)
-  [[nodiscard]] double uniform(UniformMs range) noexcept;
-  [[nodiscard]] double normal() noexcept;  // standard normal
-  [[nodiscard]] bool bernoulli(double p) noexcept;
+using ChannelRng = platform::Rng;
 
- private:
-  std::uint64_t s_[4];
-};
+// A draw from U(lo, hi) in milliseconds.
+[[nodiscard]] inline double draw(ChannelRng& rng, UniformMs range) noexcept { return rng.uniform(range.lo, range.hi); }
 
 [[nodiscard]] double path_loss_db(double distance_m, double carrier_ghz) noexcept;
 // Eq. 4 in milliseconds; bandwidth in Hz.

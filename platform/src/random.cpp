@@ -1,9 +1,9 @@
-#include "s2d/sim_harness/random.hpp"
+#include "s2d/platform/random.hpp"
 
 #include <cmath>
 #include <numbers>
 
-namespace s2d::sim {
+namespace s2d::platform {
 
 namespace {
 
@@ -97,4 +97,4 @@ double Rng::von_mises(double mu, double kappa) noexcept {
   }
 }
 
-}  // namespace s2d::sim
+}  // namespace s2d::platform

@@ -1,4 +1,4 @@
-#include "s2d/sim_harness/random.hpp"
+#include "s2d/platform/random.hpp"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <numbers>
 #include <vector>
 
-namespace s2d::sim {
+namespace s2d::platform {
 namespace {
 
 TEST(Rng, SameSeedSameSequence) {
@@ -94,4 +94,4 @@ TEST(Rng, VonMisesWithoutConcentrationIsUniformOnTheCircle) {
 }
 
 }  // namespace
-}  // namespace s2d::sim
+}  // namespace s2d::platform
