@@ -1,5 +1,6 @@
 #include "s2d/runtime/perception/profile.hpp"
 
+#include <cstddef>
 #include <cstdio>
 #include <string>
 
@@ -71,12 +72,13 @@ platform::Expected<PerceptionProfile, InitError> find_profile(std::string_view n
 }
 
 std::string profile_signature(const PerceptionProfile& p) {
-  char line[256];
+  char line[288];
   const auto g = [](float v) { return static_cast<double>(v); };
-  std::snprintf(line, sizeof line, "grid %g %g %g %g %g %g %g P %d D %d B %d blocks %d Hc %d heads %d proj %d F %d",
+  std::snprintf(line, sizeof line,
+                "grid %g %g %g %g %g %g %g P %d D %d B %d blocks %d Hc %d heads %d proj %d F %d h %g",
                 g(p.grid.x_min), g(p.grid.x_max), g(p.grid.y_min), g(p.grid.y_max), g(p.grid.z_min), g(p.grid.z_max),
                 g(p.grid.cell), p.pillar_channels, p.feature_channels, p.down_channels, p.down_blocks, p.head_channels,
-                p.attention_heads, p.attention_projections ? 1 : 0, p.ffn_channels);
+                p.attention_heads, p.attention_projections ? 1 : 0, p.ffn_channels, g(p.sensor_height_m));
   return line;
 }
 
@@ -85,6 +87,7 @@ platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
     return unexpected(InitError{"perception profile '" + std::string(p.name) + "': " + what});
   };
   if (!p.grid.valid()) return fail("invalid pillar grid");
+  if (!(p.sensor_height_m >= 0.0F && p.sensor_height_m < 20.0F)) return fail("sensor_height_m must be in [0, 20) m");
   if (p.rows() % 2 != 0 || p.cols() % 2 != 0) return fail("H and W must be even (one stride-2 stage)");
   const auto channels_ok = [](int c, int max) { return c >= 1 && c <= max; };
   if (!channels_ok(p.pillar_channels, kernels::kMaxPillarChannels)) return fail("pillar_channels out of range");
@@ -104,6 +107,11 @@ platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
   if (p.max_detections < 1 || p.max_detections > p.max_candidates) return fail("max_detections must be 1..max_candidates");
   if (!(p.min_score > 0.0F && p.min_score < 1.0F)) return fail("min_score must be in (0, 1)");
   return {};
+}
+
+void to_reference_height(std::span<float> xyzi, float sensor_height_m, const PerceptionProfile& profile) noexcept {
+  const float shift = sensor_height_m - profile.sensor_height_m;
+  for (std::size_t i = 2; i < xyzi.size(); i += 4) xyzi[i] += shift;
 }
 
 }  // namespace s2d::runtime::perception

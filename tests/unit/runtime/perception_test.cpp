@@ -114,7 +114,7 @@ TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   odd.grid.x_max = 36.25F;  // 289 columns
   EXPECT_FALSE(validate(odd).has_value());
   EXPECT_EQ(profile_signature(default_profile()),
-            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj 0 F 64");
+            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj 0 F 64 h 1.8");
 }
 
 TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {

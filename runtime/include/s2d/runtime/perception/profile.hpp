@@ -9,6 +9,7 @@
 // encoder and decoder of one frame run in about 20 ms on one core (docs/architecture.md,
 // "Perception").
 
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -23,6 +24,10 @@ inline constexpr int kBoxChannels = 8;   // per class: dx, dy, z, log l, log w, 
 struct PerceptionProfile {
   std::string_view name;
   kernels::PillarGrid grid;  // ranges, cell, pillar capacities; H = grid.rows(), W = grid.cols()
+  // The grid's z range is relative to a sensor this high above the ground (the SIL's car
+  // roof LiDAR). Sweeps from other heights (RSU poles, ~5.5 m) are shifted to it before
+  // pillarisation (to_reference_height), so one encoder serves every agent.
+  float sensor_height_m = 1.8F;
   int pillar_channels = 32;  // P: pillar feature net output (PointPillars: 64)
   int feature_channels = 64; // D: the BEV feature map F (Eq. 1), what supporters send
   int down_channels = 64;    // B: the stride-2 stage of the backbone
@@ -50,7 +55,7 @@ struct PerceptionProfile {
 
 // What a weights file must have been made for, as one line: the grid's box and cell and
 // every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
-// proj 0 F 64"). The PyTorch mirror writes the same line (profile_signature() in
+// proj 0 F 64 h 1.8"). The PyTorch mirror writes the same line (profile_signature() in
 // tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
 // tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
 [[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
@@ -59,5 +64,9 @@ struct PerceptionProfile {
 // stage and its transposed convolution must give back H x W), channel counts the kernels
 // take, heads that divide D, capacities within the kernels' limits.
 [[nodiscard]] platform::Expected<void, platform::InitError> validate(const PerceptionProfile& profile);
+
+// Shifts a sweep (x, y, z, intensity per point) from a sensor `sensor_height_m` above the
+// ground to the profile's reference height, in place.
+void to_reference_height(std::span<float> xyzi, float sensor_height_m, const PerceptionProfile& profile) noexcept;
 
 }  // namespace s2d::runtime::perception
