@@ -51,6 +51,7 @@ s2d_add_test(drivers_unit_tests
 s2d_add_test(sim_unit_tests
   SOURCES
     sim/dataset_test.cpp
+    sim/detection_metrics_test.cpp
     sim/expert_test.cpp
     sim/geometry_test.cpp
     sim/lidar_test.cpp
