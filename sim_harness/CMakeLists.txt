@@ -7,6 +7,7 @@ s2d_add_library(s2d_sim_harness
     src/dataset.cpp
     src/dataset_recorder.cpp
     src/detection_metrics.cpp
+    src/perception_eval.cpp
     src/expert.cpp
     src/frame_render.cpp
     src/geometry.cpp

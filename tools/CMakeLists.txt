@@ -29,5 +29,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_source_files_properties(bench/cases_eigen.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64-v4;-Wno-maybe-uninitialized")
 endif()
 
-add_executable(s2d s2d/main.cpp s2d/can_commands.cpp s2d/sil_commands.cpp s2d/v2x_latency.cpp s2d/v2x_loopback.cpp)
+add_executable(s2d s2d/main.cpp s2d/can_commands.cpp s2d/command_support.cpp s2d/eval_commands.cpp s2d/sil_commands.cpp s2d/v2x_latency.cpp s2d/v2x_loopback.cpp)
 target_link_libraries(s2d PRIVATE s2d_runtime_app s2d_sim_harness s2d_bench s2d_cli s2d_alloc_hooks s2d_warnings)
+target_compile_definitions(s2d PRIVATE
+  S2D_DEFAULT_PERCEPTION_WEIGHTS="${PROJECT_SOURCE_DIR}/runtime/models/perception_default.safetensors")

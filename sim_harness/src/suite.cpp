@@ -248,4 +248,12 @@ std::string suite_outcome_json(const SuiteOutcome& s, const RunOptions& options)
   return j.dump(2);
 }
 
+RouteSpec route_in_sequence(const Town& town, std::optional<ScenarioKind> kind, std::uint64_t seed,
+                            const std::vector<RouteSpec>& suite, std::size_t k) {
+  if (!kind) return suite[k % suite.size()];
+  RouteSpec spec = scenario_route(town, *kind, seed + k);
+  spec.name += "_seed" + std::to_string(seed + k);
+  return spec;
+}
+
 }  // namespace s2d::sim

@@ -11,6 +11,7 @@
 #include <variant>
 
 #include "cli/arg_parser.hpp"
+#include "s2d/command_support.hpp"
 #include "s2d/drivers/can/candump.hpp"
 #include "s2d/drivers/can/codec.hpp"
 
@@ -20,10 +21,6 @@ namespace {
 
 using namespace s2d::drivers::can;
 
-int usage_error(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return kExitUsage;
-}
 
 void print_line(std::int64_t time_us, const std::string& interface, const CanFrame& frame) {
   std::array<char, kCandumpLineMax> line{};

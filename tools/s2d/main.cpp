@@ -13,6 +13,7 @@
 #include "bench/sil_bench.hpp"
 #include "cli/arg_parser.hpp"
 #include "s2d/can_commands.hpp"
+#include "s2d/eval_commands.hpp"
 #include "s2d/sil_commands.hpp"
 #include "s2d/v2x_commands.hpp"
 
@@ -158,6 +159,8 @@ constexpr Command kCommands[] = {
     {"bench", "kernels", "SIMD kernels against the machine's limits and the peers", bench_kernels},
     {"bench", "perception", "perception graph (encode, decode, fusion) against the PyTorch mirror", bench_perception},
     {"bench", "sil", "speed of the SIL harness (LiDAR sweep, world step)", bench_sil},
+    {"eval", "perception", "AP of cooperative perception per communication policy on the SIL routes",
+     tools::eval_perception},
     {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
     {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
     {"sil", "suite", "run the SIL route suite with the expert (driving score, occluded share)", tools::sil_suite},

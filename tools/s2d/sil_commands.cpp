@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "cli/arg_parser.hpp"
+#include "s2d/command_support.hpp"
 #include "s2d/sim_harness/dataset_recorder.hpp"
 #include "s2d/sim_harness/frame_render.hpp"
 #include "s2d/sim_harness/scenario.hpp"
@@ -71,61 +72,6 @@ struct Common {
   }
 };
 
-int usage_error(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return kExitUsage;
-}
-
-// Opens the JSON destination up front, so a bad path fails before minutes of simulation.
-struct JsonSink {
-  std::string path;
-  std::ofstream file;
-  [[nodiscard]] bool open(std::string p, std::string& problem) {
-    path = std::move(p);
-    if (path.empty() || path == "-") return true;
-    file.open(path);
-    if (!file) {
-      problem = "cannot write '" + path + "': " + std::strerror(errno);
-      return false;
-    }
-    return true;
-  }
-  [[nodiscard]] bool write(const std::string& text) {
-    if (path.empty()) return true;
-    if (path == "-") {
-      std::fwrite(text.data(), 1, text.size(), stdout);
-      std::fputc('\n', stdout);
-      return true;
-    }
-    file << text << "\n";
-    file.flush();
-    return static_cast<bool>(file);
-  }
-};
-
-bool ensure_directory(const std::string& dir, std::string& problem) {
-  struct stat st {};
-  if (::stat(dir.c_str(), &st) == 0) {
-    if (S_ISDIR(st.st_mode)) return true;
-    problem = "'" + dir + "' exists and is not a directory";
-    return false;
-  }
-  if (::mkdir(dir.c_str(), 0755) != 0) {
-    problem = "cannot create directory '" + dir + "': " + std::strerror(errno);
-    return false;
-  }
-  return true;
-}
-
-std::shared_ptr<const sim::Town> make_town(std::uint64_t seed) {
-  auto town = sim::generate_town(sim::sil_town_spec(), seed);
-  if (!town) {
-    std::fprintf(stderr, "s2d sil: %s\n", town.error().message.c_str());
-    return nullptr;
-  }
-  return std::make_shared<const sim::Town>(std::move(*town));
-}
-
 void print_speed(std::FILE* out, double sim_s, double wall_s, std::uint64_t sweeps) {
   std::fprintf(out, "simulated %.1f s in %.2f s wall: %.0fx real time (%llu LiDAR sweeps)\n", sim_s, wall_s,
                wall_s > 0.0 ? sim_s / wall_s : 0.0, static_cast<unsigned long long>(sweeps));
@@ -143,17 +89,6 @@ void print_route_row(std::FILE* out, const RouteOutcome& r) {
 void print_table_head(std::FILE* out) {
   std::fprintf(out, "%-9s %-22s %6s %6s %6s  %-16s %3s %3s %3s %6s %5s\n", "route", "scenario", "RC", "IP", "DS", "end",
                "ped", "veh", "lay", "length", "occl");
-}
-
-void progress(int done, int total, const std::string& what) {
-  constexpr int kWidth = 30;
-  const int filled = total > 0 ? done * kWidth / total : kWidth;
-  std::string bar(static_cast<std::size_t>(filled), '#');
-  bar.resize(kWidth, '-');
-  const bool tty = ::isatty(STDERR_FILENO) != 0;
-  std::fprintf(stderr, "%s[%s] %2d/%d %s%s", tty ? "\r" : "", bar.c_str(), done, total, what.c_str(), tty ? "\033[K" : "\n");
-  if (tty && done == total) std::fputc('\n', stderr);
-  std::fflush(stderr);
 }
 
 // "route_07" -> 7: a route of the suite.
@@ -319,20 +254,6 @@ int sil_suite(int argc, const char* const* argv) {
   return 0;
 }
 
-namespace {
-
-// The routes a dataset draws from: the suite of --seed, or one scenario again and again with
-// seeds counting up from --seed. `k` is the route's place in that sequence.
-sim::RouteSpec dataset_route(const sim::Town& town, std::optional<sim::ScenarioKind> kind, std::uint64_t seed,
-                             const std::vector<sim::RouteSpec>& suite, std::size_t k) {
-  if (!kind) return suite[k % suite.size()];
-  sim::RouteSpec spec = sim::scenario_route(town, *kind, seed + k);
-  spec.name += "_seed" + std::to_string(seed + k);
-  return spec;
-}
-
-}  // namespace
-
 int sil_dataset(int argc, const char* const* argv) {
   Common common;
   std::string out_dir, scenario;
@@ -370,7 +291,7 @@ int sil_dataset(int argc, const char* const* argv) {
   const auto start = std::chrono::steady_clock::now();
   progress(0, static_cast<int>(frames), "");
   for (std::size_t k = 0; written < frames && problem.empty(); ++k) {
-    const sim::RouteSpec spec = dataset_route(*town, kind, common.seed, suite, k);
+    const sim::RouteSpec spec = sim::route_in_sequence(*town, kind, common.seed, suite, k);
     // Stop the last route once it has given what is still missing.
     options.max_sim_s = static_cast<double>(frames - written + 1) * interval_s;
     const auto observer = [&](const sim::FrameView& view) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "cli/arg_parser.hpp"
+#include "s2d/command_support.hpp"
 #include "s2d/runtime/v2x/channel_model.hpp"
 #include "s2d/v2x_commands.hpp"
 
@@ -13,31 +14,6 @@ namespace s2d::tools {
 namespace {
 
 using namespace s2d::runtime::v2x;
-
-struct NumberOption {
-  const char* name;
-  const std::string* text;
-  double* value;
-  double min;
-  double max;
-};
-
-// One line on stderr naming the option, and exit code 2, for the first bad one.
-int check_numbers(const char* program, const NumberOption* options, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    const NumberOption& o = options[i];
-    if (o.text->empty()) continue;
-    if (!parse_number(*o.text, *o.value)) {
-      std::fprintf(stderr, "%s: --%s: '%s' is not a finite number\n", program, o.name, o.text->c_str());
-      return kExitUsage;
-    }
-    if (*o.value < o.min || *o.value > o.max) {
-      std::fprintf(stderr, "%s: --%s: %g is outside [%g, %g]\n", program, o.name, *o.value, o.min, o.max);
-      return kExitUsage;
-    }
-  }
-  return 0;
-}
 
 void write_json(std::FILE* out, const ChannelParams& p, std::size_t bytes, double distance, const LatencyTerms& t,
                 bool mean) {

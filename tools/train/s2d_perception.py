@@ -37,7 +37,7 @@ BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
 # The same table as runtime/src/perception/profile.cpp (init refuses a weights file whose
 # metadata names another profile; shapes are checked tensor by tensor).
 _DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
-                cell=0.25, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
+                cell=0.25, sensor_height=1.8, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
                 feature_channels=32, down_channels=64, down_blocks=1, head_channels=32, attention_heads=1,
                 attention_projections=False, ffn_channels=64, max_candidates=256, max_detections=128, min_score=0.1, nms_iou=0.1)
 PROFILES = {
@@ -54,7 +54,7 @@ def profile_signature(profile):
     return (f"grid {g(p['x_min'])} {g(p['x_max'])} {g(p['y_min'])} {g(p['y_max'])} {g(p['z_min'])} {g(p['z_max'])} "
             f"{g(p['cell'])} P {p['pillar_channels']} D {p['feature_channels']} B {p['down_channels']} "
             f"blocks {p['down_blocks']} Hc {p['head_channels']} heads {p['attention_heads']} "
-            f"proj {int(p['attention_projections'])} F {p['ffn_channels']}")
+            f"proj {int(p['attention_projections'])} F {p['ffn_channels']} h {g(p['sensor_height'])}")
 
 
 def grid_shape(profile):
@@ -281,6 +281,45 @@ def confidence_map(heatmap_logits, sigma=1.0):
     kernel = torch.exp(-(xx ** 2 + yy ** 2) / (2 * sigma ** 2)) / (2 * math.pi * sigma)
     c = torch.sigmoid(heatmap_logits).max(1, keepdim=True).values
     return F.conv2d(c, kernel.view(1, 1, 5, 5), padding=2)
+
+
+def ego_from_supporter_matrix(profile, ego_pose, supporter_pose):
+    """The 2x3 pixel matrix M with (u, v) = M (c, r, 1): ego pixel (c, r) reads the supporter's
+    map at (u, v). Poses are (x, y, yaw) in the world (the reported ones); pixel centres:
+    ego pixel (c, r) is the ego-frame point p = (x_min + (c + 0.5) cell, y_min + (r + 0.5) cell),
+    world = R(yaw_e) p + t_e, supporter point q = R(-yaw_s) (world - t_s), and
+    (u, v) = ((q_x - x_min) / cell - 0.5, (q_y - y_min) / cell - 0.5). The same convention as
+    the kernels' affine warp (kernels/include/s2d/kernels/warp.hpp: bilinear, zero padding).
+    Float64 arithmetic, returned as a float32 (2, 3) tensor."""
+    f32 = lambda v: float(torch.tensor(float(v), dtype=torch.float32))  # noqa: E731 (the profile is float32 in C++)
+    x0, y0, cell = f32(profile["x_min"]), f32(profile["y_min"]), f32(profile["cell"])
+    xe, ye, yaw_e = (float(v) for v in ego_pose)
+    xs, ys, yaw_s = (float(v) for v in supporter_pose)
+    d = yaw_e - yaw_s
+    a = ((math.cos(d), -math.sin(d)), (math.sin(d), math.cos(d)))  # R(-yaw_s) R(yaw_e)
+    cs, ss = math.cos(yaw_s), math.sin(yaw_s)
+    bx, by = cs * (xe - xs) + ss * (ye - ys), -ss * (xe - xs) + cs * (ye - ys)  # R(-yaw_s) (t_e - t_s)
+    px, py = x0 + 0.5 * cell, y0 + 0.5 * cell  # the centre of pixel (0, 0)
+    # q = A (cell (c, r) + p00) + b and (u, v) = (q - p00) / cell.
+    m = [[a[0][0], a[0][1], (a[0][0] * px + a[0][1] * py + bx - px) / cell],
+         [a[1][0], a[1][1], (a[1][0] * px + a[1][1] * py + by - py) / cell]]
+    return torch.tensor(m, dtype=torch.float64).to(torch.float32)
+
+
+def warp_to_ego(map_nchw, matrix):
+    """Samples `map_nchw` (N, C, H, W) at M (c, r, 1) for every output pixel (c, r): bilinear,
+    0 outside the map (F.grid_sample, zeros padding, align_corners=False). `matrix` (2, 3) for
+    all N maps or (N, 2, 3), one per map; from ego_from_supporter_matrix. -> (N, C, H, W)."""
+    n, _, h, w = map_nchw.shape
+    m = matrix.to(torch.float32)
+    if m.dim() == 2:
+        m = m.unsqueeze(0).expand(n, 2, 3)
+    c = torch.arange(w, dtype=torch.float32).view(1, 1, w)
+    r = torch.arange(h, dtype=torch.float32).view(1, h, 1)
+    u = m[:, 0, 0].view(n, 1, 1) * c + m[:, 0, 1].view(n, 1, 1) * r + m[:, 0, 2].view(n, 1, 1)
+    v = m[:, 1, 0].view(n, 1, 1) * c + m[:, 1, 1].view(n, 1, 1) * r + m[:, 1, 2].view(n, 1, 1)
+    grid = torch.stack([(2 * u + 1) / w - 1, (2 * v + 1) / h - 1], dim=3)
+    return F.grid_sample(map_nchw, grid.to(map_nchw.dtype), mode="bilinear", padding_mode="zeros", align_corners=False)
 
 
 def randomise(model, seed):

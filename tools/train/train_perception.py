@@ -1,9 +1,12 @@
 #!/usr/bin/python3
-"""Trains the ego detector of the perception mirror (s2d_perception.py) on SIL datasets.
+"""Trains the perception mirror (s2d_perception.py) on SIL datasets, in two stages.
 
-    train_perception.py --train DIR [--train DIR ...] [--val DIR] --out OUT
+    train_perception.py [--stage detector] --train DIR [--train DIR ...] [--val DIR] --out OUT
                         [--profile default] [--epochs N] [--batch B] [--lr LR] [--seed S]
-                        [--max-frames N] [--resume]
+                        [--max-frames N] [--every K] [--agents all|ego] [--resume]
+    train_perception.py --stage fusion --init WEIGHTS.safetensors --train DIR [--val DIR] --out OUT
+                        [--epochs N] [--every K] [--max-latency-frames L] [--pose-noise-m S]
+                        [--pose-noise-deg R] [--finetune-decoder] [--resume]
 
 Data: `s2d sil dataset` directories (docs/sil_dataset.md), read with tools/sil/sil_dataset.py.
 The ego's sweep (agent 0, sensor frame) is the input; the targets are the boxes the ego's
@@ -22,8 +25,20 @@ optimiser, epoch, losses, RNG states), which --resume continues; at the end OUT 
 perception_<profile>.safetensors (the runtime's weights; metadata names the profile) and
 model_card.json / model_card.md (profile, data seeds and sizes, epochs, losses).
 
-This session trains only tiny smoke runs; the full training of the default profile (and the
-fusion stage with supporter features and pose/latency augmentation) is a later step.
+Stage `fusion` (Eq. 9): the encoder and decoder of --init (a detector-stage export) stay
+frozen (eval mode, no gradients to them; the decoder is fine-tuned only with
+--finetune-decoder) and the fusion layer learns to merge the supporters' features into the
+ego's. Per ego frame t (every K-th): each supporter (agents 1.. of frame t, the nearest
+--max-supporters = 5 as the C++ fusion and evaluator take them) sends the sweep and
+reported pose of frame t - k, k drawn uniformly in 0..L when frame t - k belongs to the same
+route and holds an agent with the same id (else k = 0), its pose perturbed by Gaussian noise;
+every agent is encoded, each supporter's confidence is confidence_map(its own heatmap), and
+its features and confidence are warped into the ego frame with the ego's reported pose
+(s2d_perception.ego_from_supporter_matrix / warp_to_ego, the C++ affine-warp convention); the
+fused map goes through the decoder. Targets: the boxes any agent of frame t sees, in the ego's
+sensor frame (true pose). Validation is clean (k = 0, no pose noise); once at the start it
+also gives the no-fusion baseline (the ego's features alone through the decoder). The export
+holds the whole model; its metadata and the model card name both stages.
 """
 
 import argparse
@@ -32,7 +47,9 @@ import json
 import math
 import os
 import random
+import struct
 import sys
+import time
 
 import numpy as np
 import torch
@@ -61,16 +78,17 @@ def gaussian_radius(length, width, min_overlap=0.1):
     return min(r1, r2, r3)
 
 
-def boxes_in_sensor_frame(frame):
-    """The boxes agent 0 sees, in its sensor frame: (M, 7) x, y, z, l, w, h, yaw and (M,) class."""
+def boxes_in_sensor_frame(frame, agent, reference_height, seen=None):
+    """The boxes `agent` sees (or those `seen` selects), in its sensor frame brought to the
+    reference height: (M, 7) x, y, z, l, w, h, yaw and (M,) class."""
     boxes, classes = frame["boxes"], frame["boxes.class"]
-    seen = frame["agent0.visibility"] >= 1
-    px, py, pyaw = frame["agent0.pose_true"]
-    height = frame["meta"]["agents"][0]["sensor_height"]
+    if seen is None:
+        seen = frame[f"agent{agent}.visibility"] >= 1
+    px, py, pyaw = frame[f"agent{agent}.pose_true"]
     b = boxes[seen].astype(np.float64)
     c, s = math.cos(pyaw), math.sin(pyaw)
     dx, dy = b[:, 0] - px, b[:, 1] - py
-    out = np.stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - height, b[:, 3], b[:, 4], b[:, 5],
+    out = np.stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - reference_height, b[:, 3], b[:, 4], b[:, 5],
                     np.arctan2(np.sin(b[:, 6] - pyaw), np.cos(b[:, 6] - pyaw))], 1)
     return out.astype(np.float32), classes[seen].astype(np.int64)
 
@@ -117,30 +135,60 @@ def box_loss(pred, target, mask):
     return (torch.abs(pred - target) * m).sum() / mask.sum().clamp(min=1.0)
 
 
-class Frames:
-    """Pillarised sweeps and targets, computed once (the pillar grouping is deterministic)."""
+def to_reference_height(points, sensor_height, reference_height):
+    """Sweeps from sensors at other heights (RSU poles) are shifted so that the ground lies
+    where it lies for the reference sensor: the pillar grid's z range is relative to it."""
+    out = np.array(points, dtype=np.float32)
+    out[:, 2] += np.float32(sensor_height - reference_height)
+    return out
 
-    def __init__(self, profile, dirs, max_frames):
+
+class Samples:
+    """One sample per (frame, agent): the agent's sweep at the reference height and the boxes
+    it sees. Points are kept and pillarised per step (a pillarised sample is ~10 MB; the
+    grouping costs a tenth of a training step), so random flips come for free."""
+
+    def __init__(self, profile, dirs, max_frames, every, agents):
         self.items, self.sources = [], []
+        ref = profile["sensor_height"]
         for d in dirs:
             data = Dataset(d)
-            n = len(data) if max_frames is None else min(len(data), max_frames)
+            n = len(data) if max_frames is None else min(len(data), max_frames * every)
+            picked = range(0, n, every)
             self.sources.append({"dir": os.path.abspath(d), "seed": data.meta.get("seed"),
-                                 "source": data.meta.get("source"), "frames": n})
-            for i in tqdm(range(n), desc=f"load {os.path.basename(os.path.normpath(d))}", leave=False):
+                                 "source": data.meta.get("source"), "frames": len(picked), "every": every,
+                                 "agents": agents})
+            for i in tqdm(picked, desc=f"load {os.path.basename(os.path.normpath(d))}", leave=False):
                 frame = data.frame(i)
-                points = torch.from_numpy(np.ascontiguousarray(frame["agent0.points"], dtype=np.float32))
-                pp, counts, cells = sp.group_points(profile, points)
-                feats = sp.decorate(profile, pp, counts, cells)
-                boxes, classes = boxes_in_sensor_frame(frame)
-                heat, reg, mask = make_targets(profile, boxes, classes)
-                self.items.append((feats, cells, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask)))
+                for a, info in enumerate(frame["meta"]["agents"]):
+                    if agents == "ego" and a > 0:
+                        break
+                    points = to_reference_height(frame[f"agent{a}.points"], info["sensor_height"], ref)
+                    boxes, classes = boxes_in_sensor_frame(frame, a, ref)
+                    self.items.append((points, boxes, classes))
 
     def __len__(self):
         return len(self.items)
 
+    def tensors(self, profile, i, flip):
+        """Decorated pillars, their cells and the targets of sample i (mirrored in y if flip)."""
+        points, boxes, classes = self.items[i]
+        if flip:
+            points = points * np.array([1, -1, 1, 1], np.float32)
+            boxes = boxes * np.array([1, -1, 1, 1, 1, 1, -1], np.float32)
+        pp, counts, cells = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
+        heat, reg, mask = make_targets(profile, boxes, classes)
+        return (sp.decorate(profile, pp, counts, cells), cells, torch.from_numpy(heat), torch.from_numpy(reg),
+                torch.from_numpy(mask))
 
-def run_epoch(model, frames, order, batch, optimiser=None, desc=""):
+
+def detection_loss(heat, reg, items):
+    hm = focal_loss(heat, torch.stack([it[2] for it in items]))
+    bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]))
+    return hm + REG_WEIGHT * bx, hm, bx
+
+
+def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=False):
     training = optimiser is not None
     model.train(training)
     totals = {"loss": 0.0, "heatmap": 0.0, "box": 0.0}
@@ -148,12 +196,11 @@ def run_epoch(model, frames, order, batch, optimiser=None, desc=""):
     bar = tqdm(range(0, len(order), batch), desc=desc, leave=False)
     with torch.set_grad_enabled(training):
         for start in bar:
-            items = [frames.items[i] for i in order[start:start + batch]]
+            items = [samples.tensors(model.profile, i, augment and random.random() < 0.5)
+                     for i in order[start:start + batch]]
             f = model.encode_pillars([it[0] for it in items], [it[1] for it in items])
             heat, reg = model.decode(f)
-            hm = focal_loss(heat, torch.stack([it[2] for it in items]))
-            bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]))
-            loss = hm + REG_WEIGHT * bx
+            loss, hm, bx = detection_loss(heat, reg, items)
             if training:
                 optimiser.zero_grad()
                 loss.backward()
@@ -166,101 +213,513 @@ def run_epoch(model, frames, order, batch, optimiser=None, desc=""):
     return {k: v / max(steps, 1) for k, v in totals.items()}
 
 
+# ---------------------------------------------------------------------------------------------
+# Stage `fusion`.
+
+
+def frame_metadata(path):
+    """A frame file's metadata (route, agents) from its header alone (no tensor data read)."""
+    with open(path, "rb") as f:
+        (length,) = struct.unpack("<Q", f.read(8))
+        meta = json.loads(f.read(length).decode("utf-8")).get("__metadata__", {})
+    return {"frame": int(meta["frame"]), "route": meta.get("route", ""), "agents": json.loads(meta["agents"])}
+
+
+# kernels/include/s2d/kernels/attention.hpp kMaxAgents = 6: the C++ fusion (and the evaluator,
+# sim_harness/src/perception_eval.cpp) takes the ego and the nearest 5 supporters.
+MAX_SUPPORTERS = 5
+
+
+class FusionSamples:
+    """One sample per selected ego frame t: the ego, the supporters of frame t (the nearest
+    max_supporters by true distance, as the C++ evaluator picks them) and, per supporter,
+    where its sweep of frame t - k lies for k = 0..L (None where frame t - k is of another
+    route or lacks the agent's id). Frames are read per step (~10 ms each)."""
+
+    def __init__(self, profile, dirs, max_frames, every, max_latency, max_supporters=MAX_SUPPORTERS):
+        self.datasets, self.items, self.sources = [], [], []
+        self.max_latency = max_latency
+        ref = profile["sensor_height"]
+        for di, d in enumerate(dirs):
+            data = Dataset(d)
+            self.datasets.append(data)
+            n = len(data) if max_frames is None else min(len(data), max_frames * every)
+            picked = range(0, n, every)
+            metas = {}
+
+            def meta(i):
+                if i not in metas:
+                    metas[i] = frame_metadata(data.files[i])
+                return metas[i]
+
+            supporters = available = dropped = 0
+            for t in tqdm(picked, desc=f"load {os.path.basename(os.path.normpath(d))}", leave=False):
+                frame = data.frame(t)
+                agents = frame["meta"]["agents"]
+                seen = np.zeros(frame["boxes"].shape[0], bool)
+                for a in range(len(agents)):
+                    seen |= frame[f"agent{a}.visibility"] >= 1
+                boxes, classes = boxes_in_sensor_frame(frame, 0, ref, seen=seen)
+                ex, ey, _ = frame["agent0.pose_true"]
+                near = sorted(range(1, len(agents)), key=lambda a: math.hypot(frame[f"agent{a}.pose_true"][0] - ex,
+                                                                              frame[f"agent{a}.pose_true"][1] - ey))
+                dropped += max(0, len(near) - max_supporters)
+                sups = []
+                for a in sorted(near[:max_supporters]):
+                    info = agents[a]
+                    options = [(t, a, info["sensor_height"])]
+                    for k in range(1, max_latency + 1):
+                        option = None
+                        if t - k >= 0 and meta(t - k)["route"] == frame["meta"]["route"]:
+                            for j, other in enumerate(meta(t - k)["agents"]):
+                                if other["id"] == info["id"]:
+                                    option = (t - k, j, other["sensor_height"])
+                                    break
+                        options.append(option)
+                    sups.append(options)
+                    supporters += 1
+                    available += sum(o is not None for o in options[1:])
+                self.items.append({"dataset": di, "frame": t, "ego_height": agents[0]["sensor_height"],
+                                   "boxes": boxes, "classes": classes, "supporters": sups})
+            self.sources.append({"dir": os.path.abspath(d), "seed": data.meta.get("seed"),
+                                 "source": data.meta.get("source"), "frames": len(picked), "every": every,
+                                 "supporters": supporters, "max_supporters": max_supporters,
+                                 "supporters_dropped_as_farther": dropped,
+                                 "latency_options_available": f"{available} of {supporters * max_latency}"})
+
+    def __len__(self):
+        return len(self.items)
+
+    def tensors(self, profile, i, augment, noise_m=0.0, noise_rad=0.0):
+        """Sample i: decorated pillars and cells of every agent (ego first), the supporters'
+        ego-from-supporter pixel matrices (S, 2, 3), targets, and the latencies used.
+        augment: latency k ~ U{0..L} (k = 0 where t - k is not available) and pose noise."""
+        item = self.items[i]
+        data = self.datasets[item["dataset"]]
+        ref = profile["sensor_height"]
+        frames = {}
+
+        def frame(j):
+            if j not in frames:
+                frames[j] = data.frame(j)
+            return frames[j]
+
+        ego = frame(item["frame"])
+        ego_pose = ego["agent0.pose_reported"]
+        clouds = [to_reference_height(ego["agent0.points"], item["ego_height"], ref)]
+        matrices, latencies = [], []
+        for options in item["supporters"]:
+            k = int(np.random.randint(0, self.max_latency + 1)) if augment else 0
+            if options[k] is None:
+                k = 0
+            j, a, height = options[k]
+            f = frame(j)
+            clouds.append(to_reference_height(f[f"agent{a}.points"], height, ref))
+            pose = np.array(f[f"agent{a}.pose_reported"], np.float64)
+            if augment:
+                pose = pose + np.random.normal(0.0, 1.0, 3) * np.array([noise_m, noise_m, noise_rad])
+            matrices.append(sp.ego_from_supporter_matrix(profile, ego_pose, pose))
+            latencies.append(k)
+        feats, cells = [], []
+        for points in clouds:
+            pp, counts, c = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
+            feats.append(sp.decorate(profile, pp, counts, c))
+            cells.append(c)
+        heat, reg, mask = make_targets(profile, item["boxes"], item["classes"])
+        mats = torch.stack(matrices) if matrices else torch.zeros(0, 2, 3)
+        return (feats, cells, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies)
+
+
+def fuse(model, items, grad):
+    """Encode every agent of `items` (frozen), warp the supporters' features and confidences
+    into their ego's frame and fuse: -> fused (B, D, H, W) and the egos' own features."""
+    with torch.no_grad():
+        model.pfn.eval()
+        model.backbone.eval()
+        model.decoder.eval()
+        f_all = model.encode_pillars([f for it in items for f in it[0]], [c for it in items for c in it[1]])
+        counts = [len(it[0]) for it in items]
+        firsts = torch.tensor([0] + counts[:-1]).cumsum(0)
+        sup = torch.ones(f_all.shape[0], dtype=torch.bool)
+        sup[firsts] = False
+        ego_feats = f_all[firsts]
+        if bool(sup.any()):  # supporters: confidence from their own heatmaps, then warped
+            sup_feats = f_all[sup]
+            conf = sp.confidence_map(model.decoder(sup_feats)[0])
+            warped = sp.warp_to_ego(torch.cat([sup_feats, conf], 1), torch.cat([it[5] for it in items]))
+    _, d, h, w = f_all.shape
+    fused, offset = [], 0
+    with torch.set_grad_enabled(grad):
+        for it, a in zip(items, counts):
+            own = ego_feats[len(fused)].unsqueeze(0)
+            ws = warped[offset:offset + a - 1] if a > 1 else torch.zeros(0, d + 1, h, w)
+            offset += a - 1
+            feats = torch.cat([own, ws[:, :d]], 0)
+            conf = torch.cat([torch.ones(1, 1, h, w), ws[:, d:]], 0)
+            fused.append(model.fusion(feats, conf=conf))
+    return torch.cat(fused), ego_feats
+
+
+def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augment=None, finetune_decoder=False,
+                     baseline=False):
+    """One pass; augment = (noise_m, noise_rad) or None (clean: k = 0, no noise). With
+    baseline, also the loss of the egos' features alone through the decoder (no fusion)."""
+    training = optimiser is not None
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    keys = ("loss", "heatmap", "box")
+    totals = {k: 0.0 for k in keys}
+    base = {k: 0.0 for k in keys}
+    steps, frames, latency_sum, latency_count = 0, 0, 0, 0
+    started = time.time()
+    bar = tqdm(range(0, len(order), batch), desc=desc, leave=False)
+    for start in bar:
+        items = [samples.tensors(model.profile, i, augment is not None, *(augment or (0.0, 0.0)))
+                 for i in order[start:start + batch]]
+        fused, ego_feats = fuse(model, items, training)
+        with torch.set_grad_enabled(training):
+            model.decoder.train(training and finetune_decoder)
+            heat, reg = model.decoder(fused)
+            model.decoder.eval()
+            loss, hm, bx = detection_loss(heat, reg, items)
+        if training:
+            optimiser.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(trainable, 35.0)
+            optimiser.step()
+        for k, v in zip(keys, (loss, hm, bx)):
+            totals[k] += float(v)
+        if baseline:
+            with torch.no_grad():
+                for k, v in zip(keys, detection_loss(*model.decoder(ego_feats), items)):
+                    base[k] += float(v)
+        steps += 1
+        frames += len(items)
+        for it in items:
+            latency_sum += sum(it[6])
+            latency_count += len(it[6])
+        bar.set_postfix(loss=f"{totals['loss'] / steps:.3f}")
+    out = {k: v / max(steps, 1) for k, v in totals.items()}
+    out["seconds_per_frame"] = round((time.time() - started) / max(frames, 1), 3)
+    out["mean_latency_frames"] = round(latency_sum / max(latency_count, 1), 3)
+    if baseline:
+        out = {"fusion": out, "no_fusion": {k: v / max(steps, 1) for k, v in base.items()}}
+    return out
+
+
 def seed_everything(seed):
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
 
 
+MODEL = "s2d perception (PointPillars encoder, CenterPoint-style heads, attention fusion)"
+
+
+def _sources_text(sources):
+    return "; ".join(f"{s['dir']} (seed {s['seed']}, {s['frames']} frames, every {s.get('every', 1)})" for s in sources)
+
+
+def _write_card(out, card, lines):
+    with open(os.path.join(out, "model_card.json"), "w", encoding="utf-8") as f:
+        json.dump(card, f, indent=2)
+    with open(os.path.join(out, "model_card.md"), "w", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+
+
 def write_model_card(out, args, profile, train, val, history, weights_name):
+    """The card of a detector-stage run (stage 1 of 2)."""
+    stage = {"stage": "detector", "trained": "encoder + decoder (ego detector)", "epochs": len(history),
+             "batch": args.batch, "lr": args.lr, "seed": args.seed, "agents": args.agents,
+             "data": {"train": train.sources, "val": val.sources if val else []},
+             "last_epoch": history[-1] if history else None}
     card = {
-        "model": "s2d perception (PointPillars encoder, CenterPoint-style heads, attention fusion)",
+        "model": MODEL,
         "profile": profile,
         "weights": weights_name,
         "trained": {"epochs": len(history), "batch": args.batch, "lr": args.lr, "seed": args.seed,
                     "stage": "ego detector only (encoder + decoder); the fusion layer keeps its initial weights"},
+        "stages": [stage],
         "data": {"train": train.sources, "val": val.sources if val else []},
         "losses": history,
         "torch": torch.__version__,
         "written": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "note": args.note,
     }
-    with open(os.path.join(out, "model_card.json"), "w", encoding="utf-8") as f:
-        json.dump(card, f, indent=2)
     last = history[-1] if history else {}
     lines = [f"# Model card: s2d perception, profile `{profile['name']}`", "",
              f"- Weights: `{weights_name}` (safetensors; metadata names the profile)",
              f"- Training: {len(history)} epochs, batch {args.batch}, Adam lr {args.lr}, seed {args.seed};"
-             " ego detector only, the fusion layer is untrained",
-             "- Data: " + "; ".join(f"{s['dir']} (seed {s['seed']}, {s['frames']} frames)" for s in train.sources),
-             "- Held out: " + ("; ".join(f"{s['dir']} (seed {s['seed']}, {s['frames']} frames)" for s in val.sources)
-                              if val else "none"),
+             " ego detector only (stage 1 of 2), the fusion layer is untrained",
+             "- Data: " + _sources_text(train.sources),
+             "- Held out: " + (_sources_text(val.sources) if val else "none"),
              f"- Last epoch: {json.dumps(last)}",
              "- Metrics: losses only so far; AP comes with `s2d eval perception` (not built yet)",
              f"- Note: {args.note}", ""]
-    with open(os.path.join(out, "model_card.md"), "w", encoding="utf-8") as f:
-        f.write("\n".join(lines))
+    _write_card(out, card, lines)
+
+
+def detector_stage_of(init, metadata):
+    """What trained --init's encoder and decoder, from its metadata: a detector run's export
+    ("train", "epochs", "seed"), or a fusion export (its "detector" entry); the last epoch's
+    losses from the model card beside it when that card describes this file."""
+    path = os.path.abspath(init)
+    stage = {"stage": "detector", "weights": path}
+    if "detector" in metadata:
+        stage.update(json.loads(metadata["detector"]))
+        stage["weights"] = path
+        stage["via"] = "carried from an earlier fusion export; its fusion layer was retrained here"
+    elif all(k in metadata for k in ("train", "epochs", "seed")):
+        stage.update({"trained": "encoder + decoder (ego detector)", "epochs": int(metadata["epochs"]),
+                      "seed": int(metadata["seed"]), "data": {"train": json.loads(metadata["train"])},
+                      "note": metadata.get("note", "")})
+    else:
+        stage.update({"trained": "unknown: the init weights carry no detector-run metadata (train, epochs, seed)",
+                      "note": metadata.get("note", "")})
+        return stage
+    card_path = os.path.join(os.path.dirname(path), "model_card.json")
+    try:
+        with open(card_path, encoding="utf-8") as f:
+            card = json.load(f)
+        if card.get("weights") == os.path.basename(path) and "last_epoch" not in stage:
+            stages = card.get("stages") or []
+            if stages and stages[0].get("stage") == "detector" and stages[0].get("last_epoch"):
+                stage["last_epoch"] = stages[0]["last_epoch"]
+            elif not stages and card.get("losses"):
+                stage["last_epoch"] = card["losses"][-1]
+    except (OSError, ValueError):
+        pass
+    return stage
+
+
+def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
+    """The card of a fusion-stage run: stage 1 (detector, from --init) and stage 2 (fusion)."""
+    history, baseline = fusion["losses"], fusion["baseline"]
+    decoder = "fine-tuned" if args.finetune_decoder else "frozen"
+    if detector["trained"].startswith("unknown"):
+        first = "Stage 1 (detector): UNKNOWN - the init weights carry no detector-run metadata"
+    else:
+        first = (f"Stage 1 (detector): encoder + decoder trained as the ego detector for {detector.get('epochs')} "
+                 f"epoch(s) (seed {detector.get('seed')}) on "
+                 + _sources_text((detector.get("data") or {}).get("train", []))
+                 + (f" (its note: {detector['note']})" if detector.get("note") else ""))
+    second = (f"Stage 2 (fusion): the fusion layer{' and the decoder' if args.finetune_decoder else ''} trained for {len(history)} epoch(s) (Adam lr {fusion['lr']}, batch "
+              f"{fusion['batch']}, seed {fusion['seed']}) on {_sources_text(fusion['data']['train'])}; encoder frozen, "
+              f"decoder {decoder}; supporters' latency 0..{fusion['augmentation']['max_latency_frames']} frames, "
+              f"pose noise {fusion['augmentation']['pose_noise_m']} m / {fusion['augmentation']['pose_noise_deg']} deg")
+    card = {
+        "model": MODEL,
+        "profile": profile,
+        "weights": weights_name,
+        "trained": first + ". " + second + ".",
+        "stages": [detector, fusion],
+        "torch": torch.__version__,
+        "written": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "note": args.note,
+    }
+    last = history[-1] if history else {}
+    base = baseline.get("val_no_fusion")
+    lines = [f"# Model card: s2d perception, profile `{profile['name']}`", "",
+             f"- Weights: `{weights_name}` (safetensors; the whole model: encoder, decoder, fusion)",
+             f"- {first}",
+             f"  (init weights `{fusion['init']}`)",
+             f"- {second}",
+             f"- Trainable in stage 2: {', '.join(fusion['trainable'])}",
+             "- Fusion data: " + _sources_text(fusion["data"]["train"]),
+             "- Held out: " + (_sources_text(fusion["data"]["val"]) if fusion["data"]["val"] else "none")
+             + " (clean: no latency, no pose noise)",
+             "- Val loss, no fusion (ego features alone through the decoder): "
+             + (f"{base['loss']:.4f}" if base else "n/a")
+             + "; fusion before training: "
+             + (f"{baseline['val_fusion_init']['loss']:.4f}" if baseline.get("val_fusion_init") else "n/a")
+             + "; fusion after the last epoch: " + (f"{last['val']['loss']:.4f}" if "val" in last else "n/a"),
+             f"- Last epoch: {json.dumps(last)}",
+             "- Metrics: losses only so far; AP comes with `s2d eval perception` (not built yet)",
+             f"- Note: {args.note}", ""]
+    _write_card(out, card, lines)
+
+
+def save_checkpoint(path, state):
+    torch.save(dict(state, rng={"python": random.getstate(), "numpy": np.random.get_state(),
+                                "torch": torch.get_rng_state()}), path + ".tmp")
+    os.replace(path + ".tmp", path)
+
+
+def load_checkpoint(path, profile, stage):
+    if not os.path.exists(path):
+        raise SystemExit(f"train_perception.py: --resume but no {path}")
+    state = torch.load(path)
+    if state["profile"] != profile["name"]:
+        raise SystemExit(f"{path}: profile {state['profile']!r}, not {profile['name']!r}")
+    if state.get("stage", "detector") != stage:
+        raise SystemExit(f"{path}: a {state.get('stage', 'detector')}-stage checkpoint, not {stage}")
+    random.setstate(state["rng"]["python"])
+    np.random.set_state(state["rng"]["numpy"])
+    torch.set_rng_state(state["rng"]["torch"])
+    return state
+
+
+def cosine_lr(optimiser, lr, epoch, epochs):
+    # Cosine decay by epoch: a function of the epoch alone, so --resume needs no state.
+    for group in optimiser.param_groups:
+        group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * epoch / epochs))
+
+
+def train_detector(args, profile):
+    model = sp.PerceptionModel(profile)
+    optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
+    history, first_epoch = [], 0
+    checkpoint = os.path.join(args.out, "checkpoint.pt")
+    if args.resume:
+        state = load_checkpoint(checkpoint, profile, "detector")
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        history, first_epoch = state["history"], state["epoch"]
+
+    train = Samples(profile, args.train, args.max_frames, args.every, args.agents)
+    val = Samples(profile, args.val, args.max_frames, args.every, args.agents) if args.val else None
+    epochs = tqdm(range(first_epoch, args.epochs), desc="epochs", initial=first_epoch, total=args.epochs)
+    for epoch in epochs:
+        cosine_lr(optimiser, args.lr, epoch, args.epochs)
+        order = torch.randperm(len(train)).tolist()
+        record = {"epoch": epoch + 1, "train": run_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}",
+                                                                 augment=True)}
+        if val:
+            record["val"] = run_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
+        history.append(record)
+        epochs.set_postfix(loss=f"{record['train']['loss']:.3f}")
+        save_checkpoint(checkpoint, {"stage": "detector", "profile": profile["name"], "model": model.state_dict(),
+                                     "optimiser": optimiser.state_dict(), "epoch": epoch + 1, "history": history})
+    model.eval()
+    weights_name = f"perception_{profile['name']}.safetensors"
+    sp.export_safetensors(model, os.path.join(args.out, weights_name),
+                          {"stage": "detector", "epochs": str(len(history)), "seed": str(args.seed),
+                           "train": json.dumps(train.sources), "note": args.note or "trained by train_perception.py"})
+    write_model_card(args.out, args, profile, train, val, history, weights_name)
+    print(json.dumps({"out": args.out, "epochs": len(history), "last": history[-1] if history else None}))
+
+
+def train_fusion(args, profile):
+    init = os.path.abspath(args.init)
+    model = sp.load_safetensors(init, profile)
+    _, init_meta = sp.s2d_safetensors.load(init)
+    detector = detector_stage_of(init, init_meta)
+    for p in model.parameters():
+        p.requires_grad_(False)
+    trainable_modules = [("fusion", model.fusion)] + ([("decoder", model.decoder)] if args.finetune_decoder else [])
+    trainable = []
+    for prefix, module in trainable_modules:
+        for name, p in module.named_parameters():
+            p.requires_grad_(True)
+            trainable.append(f"{prefix}.{name}")
+    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=args.lr)
+    noise = (args.pose_noise_m, math.radians(args.pose_noise_deg))
+    history, first_epoch, baseline = [], 0, {}
+    checkpoint = os.path.join(args.out, "checkpoint.pt")
+    if args.resume:
+        state = load_checkpoint(checkpoint, profile, "fusion")
+        if state["init"] != init:
+            raise SystemExit(f"{checkpoint}: started from {state['init']}, not {init}")
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimiser"])
+        history, first_epoch, baseline = state["history"], state["epoch"], state["baseline"]
+
+    train = FusionSamples(profile, args.train, args.max_frames, args.every, args.max_latency_frames, args.max_supporters)
+    val = (FusionSamples(profile, args.val, args.max_frames, args.every, args.max_latency_frames, args.max_supporters)
+           if args.val else None)
+    if val and not baseline:
+        both = run_fusion_epoch(model, val, list(range(len(val))), args.batch, None, "val baseline", baseline=True)
+        baseline = {"val_no_fusion": both["no_fusion"], "val_fusion_init": both["fusion"]}
+        tqdm.write(f"val loss without fusion {baseline['val_no_fusion']['loss']:.4f}, "
+                   f"with the untrained fusion {baseline['val_fusion_init']['loss']:.4f}")
+    epochs = tqdm(range(first_epoch, args.epochs), desc="epochs", initial=first_epoch, total=args.epochs)
+    for epoch in epochs:
+        cosine_lr(optimiser, args.lr, epoch, args.epochs)
+        order = torch.randperm(len(train)).tolist()
+        record = {"epoch": epoch + 1,
+                  "train": run_fusion_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}",
+                                            augment=noise, finetune_decoder=args.finetune_decoder)}
+        if val:
+            record["val"] = run_fusion_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
+        history.append(record)
+        epochs.set_postfix(loss=f"{record['train']['loss']:.3f}")
+        tqdm.write(json.dumps(record))
+        save_checkpoint(checkpoint, {"stage": "fusion", "profile": profile["name"], "init": init,
+                                     "model": model.state_dict(), "optimiser": optimiser.state_dict(),
+                                     "epoch": epoch + 1, "history": history, "baseline": baseline})
+    model.eval()
+    weights_name = f"perception_{profile['name']}.safetensors"
+    augmentation = {"max_latency_frames": args.max_latency_frames,
+                    "frame_interval_s": train.datasets[0].meta.get("frame_interval_s"),
+                    "latency": "per supporter k ~ U{0..L} frames; k = 0 where frame t - k is of another route or "
+                               "lacks the supporter's id",
+                    "pose_noise_m": args.pose_noise_m, "pose_noise_deg": args.pose_noise_deg,
+                    "pose_noise": "Gaussian on each supporter's reported x, y (m) and yaw (deg)",
+                    "max_supporters": args.max_supporters}
+    fusion = {"stage": "fusion", "init": init, "trained": "fusion layer" + (" + decoder" if args.finetune_decoder else ""),
+              "frozen": "encoder (pfn, backbone)" + ("" if args.finetune_decoder else ", decoder"),
+              "trainable": trainable, "epochs": len(history), "batch": args.batch, "lr": args.lr, "seed": args.seed,
+              "data": {"train": train.sources, "val": val.sources if val else []},
+              "targets": "boxes seen by any agent of the frame, in the ego's sensor frame (true pose)",
+              "augmentation": augmentation, "finetune_decoder": args.finetune_decoder,
+              "val": "clean (k = 0, no pose noise)", "baseline": baseline, "losses": history}
+    summary = {k: v for k, v in fusion.items() if k not in ("losses", "baseline")}
+    summary["last_epoch"] = history[-1] if history else None
+    sp.export_safetensors(model, os.path.join(args.out, weights_name),
+                          {"stage": "fusion", "stages": "detector,fusion", "init": init,
+                           "detector": json.dumps(detector), "fusion": json.dumps(summary),
+                           "note": args.note or "trained by train_perception.py (detector, then fusion stage)"})
+    write_fusion_model_card(args.out, args, profile, detector, fusion, weights_name)
+    print(json.dumps({"out": args.out, "epochs": len(history), "baseline": baseline,
+                      "last": history[-1] if history else None}))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stage", default="detector", choices=("detector", "fusion"),
+                    help="detector: encoder + decoder on every agent's sweep (default); fusion: the fusion layer "
+                         "on top of --init's frozen encoder and decoder")
     ap.add_argument("--train", action="append", required=True, help="SIL dataset directory (repeatable)")
     ap.add_argument("--val", action="append", default=[], help="held-out SIL dataset directory (repeatable)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--profile", default="default", choices=sorted(sp.PROFILES))
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--batch", type=int, default=4)
-    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--lr", type=float, default=None, help="Adam learning rate (default 2e-3 detector, 1e-3 fusion)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--max-frames", type=int, default=None, help="at most N frames per dataset")
+    ap.add_argument("--max-frames", type=int, default=None, help="at most N frames per dataset (after --every)")
+    ap.add_argument("--every", type=int, default=1, help="take every K-th frame of a dataset")
+    ap.add_argument("--agents", default="all", choices=("all", "ego"),
+                    help="detector stage: train on every agent's sweep (ego, supporter vehicles, RSUs; default) "
+                         "or the ego's")
+    ap.add_argument("--init", default=None, help="fusion stage: the detector's weights (safetensors)")
+    ap.add_argument("--max-latency-frames", type=int, default=3,
+                    help="fusion stage: a supporter's data is 0..L frames old (default 3: 0-600 ms at 0.2 s)")
+    ap.add_argument("--pose-noise-m", type=float, default=0.2, help="fusion stage: sigma of a supporter's x, y noise")
+    ap.add_argument("--pose-noise-deg", type=float, default=0.2, help="fusion stage: sigma of a supporter's yaw noise")
+    ap.add_argument("--max-supporters", type=int, default=MAX_SUPPORTERS,
+                    help="fusion stage: the nearest N supporters of a frame (default 5, the C++ fusion's limit)")
+    ap.add_argument("--finetune-decoder", action="store_true", help="fusion stage: train the decoder too")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--note", default="", help="free text for the model card")
     args = ap.parse_args()
+    if args.lr is None:
+        args.lr = 2e-3 if args.stage == "detector" else 1e-3
+    if args.stage == "fusion" and not args.init:
+        ap.error("--stage fusion needs --init WEIGHTS.safetensors")
+    if args.stage == "detector" and args.init:
+        ap.error("--init is for --stage fusion")
+    if args.max_latency_frames < 0:
+        ap.error("--max-latency-frames must be >= 0")
 
     torch.set_num_threads(args.threads)
     seed_everything(args.seed)
     profile = sp.PROFILES[args.profile]
     os.makedirs(args.out, exist_ok=True)
-    model = sp.PerceptionModel(profile)
-    optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
-    history, first_epoch = [], 0
-    checkpoint = os.path.join(args.out, "checkpoint.pt")
-    if args.resume:
-        if not os.path.exists(checkpoint):
-            raise SystemExit(f"train_perception.py: --resume but no {checkpoint}")
-        state = torch.load(checkpoint)
-        if state["profile"] != profile["name"]:
-            raise SystemExit(f"{checkpoint}: profile {state['profile']!r}, not {profile['name']!r}")
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimiser"])
-        history, first_epoch = state["history"], state["epoch"]
-        random.setstate(state["rng"]["python"])
-        np.random.set_state(state["rng"]["numpy"])
-        torch.set_rng_state(state["rng"]["torch"])
-
-    train = Frames(profile, args.train, args.max_frames)
-    val = Frames(profile, args.val, args.max_frames) if args.val else None
-    epochs = tqdm(range(first_epoch, args.epochs), desc="epochs", initial=first_epoch, total=args.epochs)
-    for epoch in epochs:
-        order = torch.randperm(len(train)).tolist()
-        record = {"epoch": epoch + 1, "train": run_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}")}
-        if val:
-            record["val"] = run_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
-        history.append(record)
-        epochs.set_postfix(loss=f"{record['train']['loss']:.3f}")
-        torch.save({"profile": profile["name"], "model": model.state_dict(), "optimiser": optimiser.state_dict(),
-                    "epoch": epoch + 1, "history": history,
-                    "rng": {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}},
-                   checkpoint + ".tmp")
-        os.replace(checkpoint + ".tmp", checkpoint)
-    model.eval()
-    weights_name = f"perception_{profile['name']}.safetensors"
-    sp.export_safetensors(model, os.path.join(args.out, weights_name),
-                          {"epochs": str(len(history)), "seed": str(args.seed),
-                           "train": json.dumps(train.sources), "note": args.note or "trained by train_perception.py"})
-    write_model_card(args.out, args, profile, train, val, history, weights_name)
-    print(json.dumps({"out": args.out, "epochs": len(history), "last": history[-1] if history else None}))
+    if args.stage == "detector":
+        train_detector(args, profile)
+    else:
+        train_fusion(args, profile)
 
 
 if __name__ == "__main__":

@@ -57,8 +57,8 @@ std::array<float, 6> warp_matrix(const PerceptionProfile& profile, const v2x::Po
   const double px = x0 + 0.5 * s, py = y0 + 0.5 * s;
   const double u0 = (c * px - sn * py + dx - x0) / s - 0.5;
   const double v0 = (sn * px + c * py + dy - y0) / s - 0.5;
-  return {static_cast<float>(c), static_cast<float>(-sn), static_cast<float>(u0),
-          static_cast<float>(sn), static_cast<float>(c),  static_cast<float>(v0)};
+  return {static_cast<float>(c),  static_cast<float>(-sn), static_cast<float>(u0),
+          static_cast<float>(sn), static_cast<float>(c),   static_cast<float>(v0)};
 }
 
 Status request_map(kernels::ConstHwc confidence, kernels::Hwc request) noexcept {
@@ -100,7 +100,9 @@ Status select_cells(const SelectionArgs& args, SparseFeatures& out) noexcept {
   }
   const std::size_t kept = std::min(candidates, args.max_cells);
   const auto first = args.scratch.begin();
-  if (kept < candidates) std::nth_element(first, first + static_cast<std::ptrdiff_t>(kept), first + static_cast<std::ptrdiff_t>(candidates), ranks_before);
+  if (kept < candidates)
+    std::nth_element(first, first + static_cast<std::ptrdiff_t>(kept), first + static_cast<std::ptrdiff_t>(candidates),
+                     ranks_before);
   std::sort(first, first + static_cast<std::ptrdiff_t>(kept),
             [](const ScoredCell& a, const ScoredCell& b) { return a.cell < b.cell; });
   out.channels = static_cast<int>(d);
@@ -116,8 +118,8 @@ Status select_cells(const SelectionArgs& args, SparseFeatures& out) noexcept {
 
 Status scatter_message(const SparseFeatures& message, kernels::Hwc features, kernels::Hwc confidence) noexcept {
   const auto d = static_cast<std::size_t>(message.channels);
-  if (!same_plane(features, confidence) || confidence.shape(2) != 1 || static_cast<std::size_t>(features.shape(2)) != d ||
-      !is_dense(features) || !is_dense(confidence)) {
+  if (!same_plane(features, confidence) || confidence.shape(2) != 1 ||
+      static_cast<std::size_t>(features.shape(2)) != d || !is_dense(features) || !is_dense(confidence)) {
     return Status(Errc::kInvalidArgument, "scatter_message: maps must be H x W x D and H x W x 1, dense");
   }
   const std::size_t cells = static_cast<std::size_t>(features.shape(0) * features.shape(1));

@@ -2,6 +2,8 @@
 // request map, cell selection under threshold and byte budget, int8 packing and the
 // receiver's dense view. Expected values are worked out by hand in the comments.
 
+#include "s2d/runtime/perception/collaboration.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,7 +12,6 @@
 
 #include "s2d/kernels/kernel_table.hpp"
 #include "s2d/platform/alloc_counter.hpp"
-#include "s2d/runtime/perception/collaboration.hpp"
 
 namespace s2d::runtime::perception {
 namespace {
@@ -88,7 +89,8 @@ TEST(WarpMatrix, ThereAndBackIsTheIdentityInside) {
   const v2x::Pose2D a{50.0, 10.0, 0.3F, 0.0F}, b{53.0, 11.0, 0.25F, 0.0F};
   std::vector<float> src(static_cast<std::size_t>(h * w)), there(src.size()), back(src.size());
   for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) src[static_cast<std::size_t>(r * w + c)] = 0.01F * static_cast<float>(c) + 0.1F * static_cast<float>(r);
+    for (int c = 0; c < w; ++c)
+      src[static_cast<std::size_t>(r * w + c)] = 0.01F * static_cast<float>(c) + 0.1F * static_cast<float>(r);
   const auto view = [&](std::vector<float>& v) { return kernels::Hwc::contiguous(v.data(), {h, w, 1}); };
   k.affine_warp({view(src), warp_matrix(p, a, b), view(there), 0, h});
   k.affine_warp({view(there), warp_matrix(p, b, a), view(back), 0, h});
@@ -147,19 +149,23 @@ struct Exchange {
     return {kernels::ConstHwc::contiguous(features.data(), {kH, kW, kD}),
             kernels::ConstHwc::contiguous(conf.data(), {kH, kW, 1}),
             with_request ? kernels::ConstHwc::contiguous(request.data(), {kH, kW, 1}) : kernels::ConstHwc{},
-            threshold, max_cells, scratch};
+            threshold,
+            max_cells,
+            scratch};
   }
-  std::vector<std::uint32_t> sent() const { return {cells.begin(), cells.begin() + static_cast<std::ptrdiff_t>(message.count)}; }
+  std::vector<std::uint32_t> sent() const {
+    return {cells.begin(), cells.begin() + static_cast<std::ptrdiff_t>(message.count)};
+  }
 };
 
 TEST(SelectCells, SendsWhereRequestTimesConfidenceReachesTheThreshold) {
   Exchange x;
-  x.conf[1] = 0.5F;    // R 1: score 0.5, sent
+  x.conf[1] = 0.5F;  // R 1: score 0.5, sent
   x.conf[5] = 0.9F;
-  x.request[5] = 0.0F; // the requester sees cell 5 itself: score 0
+  x.request[5] = 0.0F;  // the requester sees cell 5 itself: score 0
   x.conf[7] = 0.02F;
-  x.request[7] = 0.4F; // 0.008 < 0.01
-  x.conf[10] = 0.02F;  // 0.02 >= 0.01
+  x.request[7] = 0.4F;  // 0.008 < 0.01
+  x.conf[10] = 0.02F;   // 0.02 >= 0.01
   ASSERT_TRUE(select_cells(x.args(true, Exchange::kCells), x.message).is_ok());
   EXPECT_EQ(x.sent(), (std::vector<std::uint32_t>{1, 10}));
   EXPECT_EQ(x.sent_conf[0], 0.5F);

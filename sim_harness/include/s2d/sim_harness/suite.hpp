@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -100,6 +101,11 @@ using FrameObserver = std::function<void(const FrameView&)>;
 // Counts one sensed frame into the statistics (exposed for tests with hand-made scenes).
 void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& ego_track, const OcclusionRule& rule,
                      OcclusionStats& stats);
+
+// The k-th route of a sequence of routes: the suite `suite` in turn, or, with `kind`, that
+// scenario again and again with seeds counting up from `seed` (datasets and evaluations).
+[[nodiscard]] RouteSpec route_in_sequence(const Town& town, std::optional<ScenarioKind> kind, std::uint64_t seed,
+                                          const std::vector<RouteSpec>& suite, std::size_t k);
 
 struct SuiteOutcome {
   std::uint64_t seed = 0;

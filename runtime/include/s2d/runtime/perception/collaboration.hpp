@@ -43,11 +43,11 @@ inline constexpr float kWhere2CommThreshold = 0.01F;
 
 // The sparse message: views into storage the caller sized for every cell of the grid.
 struct SparseFeatures {
-  std::span<std::uint32_t> cells;           // row * W + col of the sender's grid, ascending
-  std::span<std::int8_t> values;            // cells.size() * channels, cell-major
-  std::span<float> scales;                  // per channel: value = q * scale
-  std::span<float> confidence;              // Conf_j at each sent cell
-  std::size_t count = 0;                    // cells used
+  std::span<std::uint32_t> cells;  // row * W + col of the sender's grid, ascending
+  std::span<std::int8_t> values;   // cells.size() * channels, cell-major
+  std::span<float> scales;         // per channel: value = q * scale
+  std::span<float> confidence;     // Conf_j at each sent cell
+  std::size_t count = 0;           // cells used
   int channels = 0;
 
   // What it costs on the wire (the V2X feature message's CDR payload; the confidence of the
@@ -69,8 +69,8 @@ struct SelectionArgs {
   // communication), whatever the threshold.
   kernels::ConstHwc request;
   float threshold = kWhere2CommThreshold;
-  std::size_t max_cells = 0;         // from the byte budget; 0: nothing may be sent
-  std::span<ScoredCell> scratch;     // H * W entries
+  std::size_t max_cells = 0;      // from the byte budget; 0: nothing may be sent
+  std::span<ScoredCell> scratch;  // H * W entries
 };
 
 // Fills `out` with M_ji's cells (ascending cell order, so equal inputs give equal messages)

@@ -1,0 +1,89 @@
+#pragma once
+// Cooperative perception scored on the SIL's routes (DESIGN section 7, "Perception"): the
+// ego and its supporters (vehicles and RSUs swept in the frame) run the trained perception
+// model on their own sweeps, supporters send what the communication policy selects, the
+// ego fuses and detects, and AP is counted against the ground truth in the ego's grid.
+//
+//   none        the ego's own detections (No Fusion)
+//   max         every cell of every supporter, elementwise max (the ablation)
+//   where2comm  the cells Where2Comm selects (R_ego * Conf_j >= p_thre, budget-capped),
+//               attention fusion with confidence weights
+//   full        every cell, attention fusion (the ideal-communication upper bound)
+//
+// Latency: each supporter's message is built from its sweep of the frame that is current at
+// arrival, i.e. `delay` 0.1 s frames before the ego's, delay = round(tau / 100 ms) with tau
+// from the channel model (DSRC over the message's bytes and distance, every random term
+// drawn) or a fixed --latency-ms. A message later than the history holds is dropped (the
+// runtime's rule: late V2X data is not fused). The request map a supporter answers is the
+// ego's current one: Where2Comm's request travels in the BSM one cycle ahead, a small
+// optimism that favours where2comm only under latency.
+//
+// Ground truth: every road user but the ego whose box centre lies in the ego's grid, in the
+// ego's true sensor frame. A box that no agent of the frame hits with a LiDAR point is
+// ignored (no policy could detect it); the second tally counts only boxes the ego itself hits
+// with at least 20 points (the issue's check that the ego-only detector is a real one).
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "s2d/runtime/perception/collaboration.hpp"
+#include "s2d/runtime/v2x/channel_model.hpp"
+#include "s2d/sim_harness/detection_metrics.hpp"
+#include "s2d/sim_harness/scenario.hpp"
+
+namespace s2d::sim {
+
+enum class FusionPolicy : std::uint8_t { kNone, kMax, kWhere2Comm, kFull };
+[[nodiscard]] std::string_view to_string(FusionPolicy policy) noexcept;
+[[nodiscard]] std::optional<FusionPolicy> fusion_policy_by_name(std::string_view name) noexcept;
+
+struct PerceptionEvalConfig {
+  FusionPolicy policy = FusionPolicy::kNone;
+  std::string weights_path;              // a safetensors file of the default profile
+  std::uint64_t frames = 100;            // frames evaluated
+  std::uint64_t seed = 3;                // route suite (or scenario) seed
+  std::optional<ScenarioKind> scenario;  // routes of one kind instead of the suite
+  int every = 5;                         // evaluate every N-th 0.1 s frame
+  std::optional<double> latency_ms;      // fixed latency instead of the channel model
+  double bandwidth_mhz = 20.0;           // b of the channel model and of the byte budget
+  LocalisationNoise pose_noise;          // of every agent's reported pose
+  float threshold = runtime::perception::kWhere2CommThreshold;
+  int max_delay_frames = 10;  // history kept per supporter (1 s)
+  std::string dump_path;      // detection lines (detection_metrics.hpp); empty: none
+};
+
+struct PerceptionEvalResult {
+  DetectionEvalResult all;          // ground truth some agent hits; the rest ignored
+  DetectionEvalResult ego_visible;  // ground truth the ego hits with >= 20 points
+  std::uint64_t frames = 0;
+  std::uint64_t messages = 0;       // supporter messages fused
+  std::uint64_t late_messages = 0;  // dropped: later than the history
+  std::uint64_t bytes = 0;          // feature bytes sent over all frames
+  std::uint64_t cells_sent = 0;
+  std::uint64_t cells_offered = 0;  // messages x H x W
+  double latency_ms_sum = 0.0;
+  std::uint64_t delay_frames_sum = 0;
+  std::string routes;   // the routes the frames came from, comma-separated
+  double wall_s = 0.0;  // not deterministic: never in the JSON
+
+  [[nodiscard]] double bytes_per_frame() const noexcept {
+    return frames ? static_cast<double>(bytes) / static_cast<double>(frames) : 0.0;
+  }
+  [[nodiscard]] double cells_share() const noexcept {
+    return cells_offered ? static_cast<double>(cells_sent) / static_cast<double>(cells_offered) : 0.0;
+  }
+};
+
+using EvalProgress = std::function<void(std::uint64_t done, std::uint64_t total, const std::string& route)>;
+
+[[nodiscard]] platform::Expected<PerceptionEvalResult, InitError> evaluate_perception(
+    std::shared_ptr<const Town> town, const PerceptionEvalConfig& config, const EvalProgress& progress = {});
+
+// The JSON of the issue: policy, composite_ap, ap (by class, then IoU "0.3"/"0.5"/"0.7"),
+// bytes_per_frame, log2_bytes, cells_share, frames, and the configuration and tallies.
+[[nodiscard]] std::string perception_eval_json(const PerceptionEvalResult& result, const PerceptionEvalConfig& config);
+
+}  // namespace s2d::sim
