@@ -42,6 +42,12 @@ set_tests_properties(can_cli PROPERTIES LABELS "can;cli")
 
 add_test(NAME sil_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sil/sil_cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(sil_cli PROPERTIES LABELS "sil;cli")
+add_test(NAME perception_eval_cli
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/perception/eval_cli_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
+set_tests_properties(perception_eval_cli PROPERTIES LABELS "perception;cli")
+add_test(NAME perception_kitti_shared_data
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/perception/kitti_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
+set_tests_properties(perception_kitti_shared_data PROPERTIES LABELS "perception;cli" SKIP_RETURN_CODE 77)
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/lint/layering_check.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering PROPERTIES LABELS "unit;lint")

@@ -13,6 +13,7 @@
 #include "s2d/platform/arena.hpp"
 #include "s2d/runtime/perception/perception_model.hpp"
 #include "s2d/runtime/safetensors.hpp"
+#include "s2d/runtime/v2x/validation.hpp"
 #include "s2d/sim_harness/suite.hpp"
 
 namespace s2d::sim {
@@ -23,6 +24,9 @@ namespace v2x = runtime::v2x;
 using platform::unexpected;
 
 constexpr std::uint32_t kEgoVisiblePoints = 20;
+// OpenCOOD's communication range (comm_range: 70 m in its V2X configurations): agents
+// farther from the ego do not collaborate.
+constexpr double kCommunicationRangeM = 70.0;
 
 // What a past frame of one agent leaves for a message sent later.
 struct AgentSnapshot {
@@ -66,13 +70,15 @@ struct Map {
 
 // One supporter's part of an evaluated frame: its message decoded and warped into the ego's grid.
 struct SupporterSlot {
-  Map features, confidence;  // the supporter's own, then the receiver's dense view
+  Map features, confidence;           // the supporter's own F_j and Conf_j (its BSM's map)
+  Map received, received_confidence;  // the ego's dense view of the messages, sender's grid
   Map warped_features, warped_confidence;
   Map request;  // the ego's R in the supporter's grid
   std::vector<std::uint32_t> cells;
   std::vector<std::int8_t> values;
-  std::vector<float> scales, sent_confidence;
-  rp::SparseFeatures message;
+  std::vector<float> scales;
+  rp::SparseFeatures selection;
+  std::vector<v2x::FeatureMessage> wire;
 };
 
 class Evaluator {
@@ -91,7 +97,13 @@ class Evaluator {
     return e;
   }
 
-  void start_route() { history_.clear(); }
+  // Agents' ids and sequences start again with every route's world.
+  void start_route() {
+    history_.clear();
+    last_bytes_.clear();
+    sequences_.clear();
+    validator_.reset();
+  }
 
   // Keeps the frame's sweeps for later messages and evaluates it when it is due.
   [[nodiscard]] platform::Expected<bool, InitError> on_frame(const FrameView& view) {
@@ -136,8 +148,10 @@ class Evaluator {
       s.cells.resize(cells);
       s.values.resize(cells * static_cast<std::size_t>(d));
       s.scales.resize(static_cast<std::size_t>(d));
-      s.sent_confidence.resize(cells);
-      s.message = {s.cells, s.values, s.scales, s.sent_confidence, 0, d};
+      s.received = Map(h, w, d);
+      s.received_confidence = Map(h, w, 1);
+      s.selection = {s.cells, s.values, s.scales, 0, d};
+      s.wire.resize(rp::messages_for(cells));
     }
     channel_.bandwidth_mhz = config.bandwidth_mhz;
     if (!config.dump_path.empty()) {
@@ -189,15 +203,15 @@ class Evaluator {
     return {};
   }
 
-  // The supporters of the frame: every other agent swept, nearest first, at most
-  // kMaxAgents - 1 (the fusion kernel's limit).
+  // The supporters of the frame: every other agent swept within communication range,
+  // nearest first, at most kMaxAgents - 1 (the fusion kernel's limit).
   [[nodiscard]] std::vector<const AgentSweep*> supporters(const SensedFrame& f, const AgentSweep& ego) const {
-    std::vector<const AgentSweep*> out;
-    for (const AgentSweep& s : f.sweeps)
-      if (s.agent != ego.agent) out.push_back(&s);
     const auto dist = [&](const AgentSweep* s) {
       return std::hypot(s->true_pose.x - ego.true_pose.x, s->true_pose.y - ego.true_pose.y);
     };
+    std::vector<const AgentSweep*> out;
+    for (const AgentSweep& s : f.sweeps)
+      if (s.agent != ego.agent && dist(&s) <= kCommunicationRangeM) out.push_back(&s);
     std::stable_sort(out.begin(), out.end(), [&](auto* a, auto* b) { return dist(a) < dist(b); });
     if (out.size() > static_cast<std::size_t>(kernels::kMaxAgents - 1)) out.resize(kernels::kMaxAgents - 1);
     return out;
@@ -255,9 +269,11 @@ class Evaluator {
         }
         result_.delay_frames_sum += delay;
         SupporterSlot& slot = slots_[static_cast<std::size_t>(fused)];
-        if (auto ok = send(*sweep, ego, budget, slot, k); !ok) return ok;
-        last_bytes_[agent.track_id] = slot.message.wire_bytes();
-        ++fused;
+        const Exchange exchange{agent.track_id, view.scenario.world.agent(view.scenario.ego).track_id, past->frame,
+                                f.frame};
+        auto received = send(*sweep, ego, exchange, budget, slot, k);
+        if (!received) return unexpected(received.error());
+        if (*received) ++fused;
       }
       if (fused > 0) {
         if (auto ok = fuse_and_decode(fused); !ok) return ok;
@@ -267,12 +283,35 @@ class Evaluator {
     return {};
   }
 
-  // The supporter's side (perceive, select, pack) and the ego's (scatter, warp).
-  [[nodiscard]] platform::Expected<void, InitError> send(const AgentSnapshot& sweep, const AgentSweep& ego,
-                                                         std::size_t budget, SupporterSlot& slot,
+  struct Exchange {
+    std::uint32_t sender = 0, requester = 0;
+    std::uint64_t sweep_frame = 0, now_frame = 0;  // 0.1 s frames of the route
+  };
+
+  [[nodiscard]] static std::int64_t frame_ns(std::uint64_t frame) noexcept {
+    return static_cast<std::int64_t>(frame) * 100'000'000;
+  }
+
+  [[nodiscard]] v2x::Validator& validator() {
+    if (!validator_) {
+      const rp::PerceptionProfile& p = model_->profile();
+      v2x::ValidatorParams params;
+      params.self_id = requester_id_;
+      params.grid_rows = static_cast<std::uint16_t>(p.rows());
+      params.grid_cols = static_cast<std::uint16_t>(p.cols());
+      params.channels = static_cast<std::uint16_t>(p.feature_channels);
+      validator_.emplace(params);
+    }
+    return *validator_;
+  }
+
+  // The supporter's side (perceive, select, pack into feature messages) and the ego's
+  // (validate, scatter, warp into its grid). False when nothing of it was accepted.
+  [[nodiscard]] platform::Expected<bool, InitError> send(const AgentSnapshot& sweep, const AgentSweep& ego,
+                                                         const Exchange& x, std::size_t budget, SupporterSlot& slot,
                                                          const kernels::KernelTable& k) {
     const rp::PerceptionProfile& p = model_->profile();
-    if (auto ok = perceive(sweep.points, sweep.sensor_height); !ok) return ok;
+    if (auto ok = perceive(sweep.points, sweep.sensor_height); !ok) return unexpected(ok.error());
     slot.features.copy_from(model_->features());
     slot.confidence.copy_from(model_->confidence());
     const v2x::Pose2D ego_pose = pose2d(ego.reported_pose), helper_pose = pose2d(sweep.reported_pose);
@@ -287,18 +326,46 @@ class Evaluator {
                                  config_.threshold,
                                  selective ? rp::cells_within_budget(budget, p.feature_channels) : all_cells,
                                  scratch_};
-    if (auto s = rp::select_cells(args, slot.message); !s.is_ok()) return unexpected(InitError{s.what()});
+    if (auto s = rp::select_cells(args, slot.selection); !s.is_ok()) return unexpected(InitError{s.what()});
+    std::uint32_t& sequence = sequences_[x.sender];
+    const rp::MessageHeader header{x.sender,
+                                   x.requester,
+                                   sequence,
+                                   frame_ns(x.sweep_frame),
+                                   static_cast<std::uint16_t>(p.rows()),
+                                   static_cast<std::uint16_t>(p.cols())};
+    auto packed = rp::pack_messages(slot.selection, header, slot.wire);
+    if (!packed) return unexpected(InitError{std::string("pack: ") + packed.error().what()});
+    sequence += static_cast<std::uint32_t>(*packed);
+    std::size_t bytes = 0;
+    for (std::size_t m = 0; m < *packed; ++m) bytes += v2x::wire_bytes(slot.wire[m]);
+    last_bytes_[x.sender] = bytes;
     ++result_.messages;
-    result_.bytes += slot.message.wire_bytes();
-    result_.cells_sent += slot.message.count;
+    result_.bytes += bytes;
+    result_.cells_sent += slot.selection.count;
     result_.cells_offered += all_cells;
-    if (auto s = rp::scatter_message(slot.message, slot.features.view(), slot.confidence.view()); !s.is_ok()) {
-      return unexpected(InitError{s.what()});
+
+    requester_id_ = x.requester;
+    rp::clear_received(slot.received.view(), slot.received_confidence.view());
+    bool accepted = false;
+    const platform::TimePoint now{std::chrono::nanoseconds(frame_ns(x.now_frame))};
+    for (std::size_t m = 0; m < *packed; ++m) {
+      if (!validator().check(slot.wire[m], now).is_ok()) {
+        ++result_.rejected_messages;
+        continue;
+      }
+      if (auto s = rp::scatter_message(slot.wire[m], slot.confidence.view(), slot.received.view(),
+                                       slot.received_confidence.view());
+          !s.is_ok()) {
+        return unexpected(InitError{s.what()});
+      }
+      accepted = true;
     }
+    if (!accepted) return false;
     const auto to_ego = rp::warp_matrix(p, ego_pose, helper_pose);
-    k.affine_warp({slot.features.view(), to_ego, slot.warped_features.view(), 0, p.rows()});
-    k.affine_warp({slot.confidence.view(), to_ego, slot.warped_confidence.view(), 0, p.rows()});
-    return {};
+    k.affine_warp({slot.received.view(), to_ego, slot.warped_features.view(), 0, p.rows()});
+    k.affine_warp({slot.received_confidence.view(), to_ego, slot.warped_confidence.view(), 0, p.rows()});
+    return true;
   }
 
   [[nodiscard]] platform::Expected<void, InitError> fuse_and_decode(int supporters) {
@@ -362,6 +429,9 @@ class Evaluator {
   v2x::ChannelParams channel_;
   std::deque<FrameSnapshot> history_;
   std::map<std::uint32_t, std::size_t> last_bytes_;
+  std::map<std::uint32_t, std::uint32_t> sequences_;
+  std::uint32_t requester_id_ = 0;
+  std::optional<v2x::Validator> validator_;
   std::vector<float> xyzi_;
   Map ego_features_, ego_confidence_, ego_request_;
   std::array<SupporterSlot, kernels::kMaxAgents - 1> slots_;
@@ -491,6 +561,7 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
       {"ap", ap_by_class(r.ego_visible)}};
   j["messages"] = r.messages;
   j["late_messages"] = r.late_messages;
+  j["rejected_messages"] = r.rejected_messages;
   j["mean_latency_ms"] =
       r.messages + r.late_messages ? r.latency_ms_sum / static_cast<double>(r.messages + r.late_messages) : 0.0;
   j["mean_delay_frames"] = r.messages ? static_cast<double>(r.delay_frames_sum) / static_cast<double>(r.messages) : 0.0;

@@ -1,5 +1,5 @@
 # Shared by the command-line test scripts (sourced, not run): a scratch directory removed on
-# exit, a failure count, and the checks. A script ends with `finish NAME`.
+# exit, a failure count, and the checks. A script ends by reporting $failures and exiting non-zero if any.
 #   expect CODE LINES CMD...   CMD exits with CODE; LINES = number of stderr lines, or - for any
 #   contains FILE PATTERN      FILE (out or err of the last expect, or any file in $work) matches
 work=$(mktemp -d)

@@ -1,12 +1,22 @@
 #include "s2d/eval_commands.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "cli/arg_parser.hpp"
 #include "s2d/command_support.hpp"
+#include "s2d/drivers/lidar/recorded_scans.hpp"
+#include "s2d/kernels/kernel_table.hpp"
+#include "s2d/runtime/perception/perception_model.hpp"
 #include "s2d/sim_harness/perception_eval.hpp"
+#include "s2d/sim_harness/render.hpp"
 
 namespace s2d::tools {
 namespace {
@@ -61,7 +71,127 @@ void print_table(std::FILE* out, const sim::PerceptionEvalResult& r, const sim::
                r.wall_s > 0.0 ? static_cast<double>(r.frames) / r.wall_s : 0.0);
 }
 
+namespace rp = runtime::perception;
+
+sim::Rgb class_colour(std::int32_t cls) {
+  const sim::Palette palette;
+  return cls == 1 ? palette.bicycle : cls == 2 ? palette.pedestrian : palette.vehicle;
+}
+
+// The grid's box in the sensor frame, the scan's points and the detections, scores printed.
+platform::Expected<void, platform::InitError> render_scan(const std::string& path, std::span<const runtime::PointXYZI> points,
+                                                std::span<const kernels::Detection> detections,
+                                                const rp::PerceptionProfile& profile, const std::string& title) {
+  const kernels::PillarGrid& g = profile.grid;
+  auto canvas = sim::Canvas::create({{g.x_min, g.y_min}, {g.x_max, g.y_max}}, 0.05);
+  if (!canvas) return platform::unexpected(canvas.error());
+  canvas->fill({24, 24, 28});
+  std::vector<sim::Vec2> xy;
+  xy.reserve(points.size());
+  for (const runtime::PointXYZI& p : points) xy.push_back({p.x, p.y});
+  canvas->draw_points(xy, {190, 190, 190});
+  for (const kernels::Detection& d : detections) {
+    sim::Box3 box;
+    box.pose = {d.x, d.y, d.yaw};
+    box.length = d.length;
+    box.width = d.width;
+    box.height = d.height;
+    // Outlines, so the points inside stay visible; the heading as a line to the front.
+    const auto corners = box.corners();
+    canvas->draw_polyline(corners, class_colour(d.cls), 0.08, true);
+    const sim::Vec2 heading[2] = {box.pose.position(), box.pose.to_parent({0.5 * box.length, 0.0})};
+    canvas->draw_polyline(heading, class_colour(d.cls), 0.08);
+    char score[16];
+    std::snprintf(score, sizeof score, "%.2f", static_cast<double>(d.score));
+    canvas->draw_text(canvas->to_pixel({static_cast<double>(d.x + 0.5F * d.length), static_cast<double>(d.y)}), score, class_colour(d.cls),
+                      0.4);
+  }
+  canvas->draw_circle({0.0, 0.0}, 0.6, sim::Palette{}.ego);
+  canvas->draw_text({8.0, 22.0}, title, {255, 255, 255}, 0.6);
+  return canvas->write_png(path);
+}
+
 }  // namespace
+
+int eval_kitti(int argc, const char* const* argv) {
+  constexpr const char* kKitti = "s2d eval kitti";
+  std::vector<std::string> scans;
+  std::string out_dir, json_path, weights_path = S2D_DEFAULT_PERCEPTION_WEIGHTS, height_text;
+  ArgParser parser(
+      kKitti,
+      "Runs the perception model on recorded KITTI Velodyne scans (.bin) and draws each scan's points and\n"
+      "detections as a BEV picture: the detector trained on the SIL's sweeps, on real ones.");
+  parser.text_list("scans", "PATH", "a .bin scan or a directory of them (repeatable), required", &scans);
+  parser.text("out", "DIR", "where the pictures go (created), required", &out_dir);
+  parser.text("weights", "FILE", "perception weights (default: the committed runtime/models/perception_default)",
+              &weights_path);
+  parser.text("sensor-height", "M", "height of the scans' LiDAR above the ground (default 1.73: KITTI's HDL-64E)",
+              &height_text);
+  parser.text("json", "PATH", "write the detections as JSON ('-' for stdout)", &json_path);
+  if (auto code = parser.parse(argc, argv)) return *code;
+  if (scans.empty()) return usage_error(kKitti, "--scans PATH is required");
+  if (out_dir.empty()) return usage_error(kKitti, "--out DIR is required");
+  double sensor_height = 1.73;
+  const NumberOption numbers[] = {{"sensor-height", &height_text, &sensor_height, 0.0, 10.0}};
+  if (int code = check_numbers(kKitti, numbers, std::size(numbers))) return code;
+  std::string problem;
+  JsonSink sink;
+  if (!sink.open(json_path, problem) || !ensure_directory(out_dir, problem)) return usage_error(kKitti, problem);
+
+  const rp::PerceptionProfile& profile = rp::default_profile();
+  auto arena = platform::Arena::create(rp::arena_bytes_for(profile) + (std::size_t{64} << 20));
+  if (!arena) return usage_error(kKitti, arena.error().message);
+  runtime::ReplayConfig replay;
+  replay.loop = false;
+  for (const std::string& s : scans) replay.paths.emplace_back(s);
+  auto source = drivers::RecordedScans::load(replay, 200000, *arena);
+  if (!source) return usage_error(kKitti, source.error().message);
+  auto sweep = runtime::SweepBuffer::create(*arena, 200000);
+  auto weights = runtime::SafetensorsFile::open(weights_path);
+  if (!weights) return usage_error(kKitti, weights.error().message);
+  auto model = rp::PerceptionModel::create(profile, *weights, kernels::kernel_table(kernels::best_variant()), *arena);
+  if (!sweep || !model) return usage_error(kKitti, !sweep ? sweep.error().message : model.error().message);
+
+  nlohmann::ordered_json report = {
+      {"weights", weights_path}, {"sensor_height_m", sensor_height}, {"scans", nlohmann::ordered_json::array()}};
+  std::vector<float> xyzi;
+  for (const std::filesystem::path& file : (*source)->files()) {
+    if (!(*source)->read_sweep(platform::TimePoint{}, *sweep).is_ok()) break;
+    const auto points = sweep->points();
+    xyzi.resize(points.size() * 4);
+    std::memcpy(xyzi.data(), points.data(), points.size_bytes());
+    rp::to_reference_height(xyzi, static_cast<float>(sensor_height), profile);
+    if (auto st = model->encode(xyzi, points.size()); !st.is_ok()) return usage_error(kKitti, st.what());
+    if (auto st = model->decode(model->features()); !st.is_ok()) return usage_error(kKitti, st.what());
+    const auto detections = model->detections();
+    std::array<int, 3> by_class{};
+    nlohmann::ordered_json boxes = nlohmann::ordered_json::array();
+    for (const kernels::Detection& d : detections) {
+      ++by_class[static_cast<std::size_t>(std::clamp(d.cls, 0, 2))];
+      boxes.push_back({{"class", std::string(sim::detection_class_name(d.cls))},
+                       {"score", d.score},
+                       {"x", d.x},
+                       {"y", d.y},
+                       {"yaw", d.yaw},
+                       {"length", d.length},
+                       {"width", d.width}});
+    }
+    const std::string picture = (std::filesystem::path(out_dir) / file.stem()).string() + ".png";
+    char title[160];
+    std::snprintf(title, sizeof title, "%s: %zu points, %d vehicles, %d bicycles, %d pedestrians", file.stem().c_str(),
+                  points.size(), by_class[0], by_class[1], by_class[2]);
+    if (auto ok = render_scan(picture, points, detections, profile, title); !ok)
+      return usage_error(kKitti, ok.error().message);
+    std::printf("%s -> %s\n", title, picture.c_str());
+    report["scans"].push_back({{"file", file.string()},
+                               {"points", points.size()},
+                               {"pillars", model->pillar_stats().pillars},
+                               {"picture", picture},
+                               {"detections", boxes}});
+  }
+  if (!sink.write(report.dump(2))) return usage_error(kKitti, "cannot write " + json_path);
+  return 0;
+}
 
 int eval_perception(int argc, const char* const* argv) {
   sim::PerceptionEvalConfig config;

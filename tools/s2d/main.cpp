@@ -161,6 +161,7 @@ constexpr Command kCommands[] = {
     {"bench", "sil", "speed of the SIL harness (LiDAR sweep, world step)", bench_sil},
     {"eval", "perception", "AP of cooperative perception per communication policy on the SIL routes",
      tools::eval_perception},
+    {"eval", "kitti", "the perception model on recorded KITTI scans, with BEV pictures", tools::eval_kitti},
     {"sil", "list", "scenarios and the route suite of the SIL harness", tools::sil_list},
     {"sil", "run", "run one SIL scenario with the expert (metrics, occlusion, BEV pictures)", tools::sil_run},
     {"sil", "suite", "run the SIL route suite with the expert (driving score, occluded share)", tools::sil_suite},

@@ -9,9 +9,12 @@
                         [--pose-noise-deg R] [--finetune-decoder] [--resume]
 
 Data: `s2d sil dataset` directories (docs/sil_dataset.md), read with tools/sil/sil_dataset.py.
-The ego's sweep (agent 0, sensor frame) is the input; the targets are the boxes the ego's
-LiDAR hits at least once (agent0.visibility >= 1), brought into the sensor frame with
-agent0.pose_true (z minus the sensor height).
+Stage `detector`: one sample per (frame, agent) with --agents all (ego, supporter vehicles,
+RSUs: every agent runs the same encoder, and RSU views are what supporters send), or the
+ego's alone; the agent's sweep, shifted to the profile's reference sensor height (RSU poles
+are ~5.5 m up; the pillar grid's z range is relative to a 1.8 m roof sensor), is the input;
+the targets are the boxes that agent's LiDAR hits at least once, in its sensor frame (true
+pose), randomly mirrored in y.
 
 Targets and losses (CenterPoint, Yin et al. CVPR 2021, after CenterNet, Zhou et al. 2019):
   heatmap: per class a Gaussian around each box centre's cell, radius from CenterNet's
@@ -29,7 +32,7 @@ Stage `fusion` (Eq. 9): the encoder and decoder of --init (a detector-stage expo
 frozen (eval mode, no gradients to them; the decoder is fine-tuned only with
 --finetune-decoder) and the fusion layer learns to merge the supporters' features into the
 ego's. Per ego frame t (every K-th): each supporter (agents 1.. of frame t, the nearest
---max-supporters = 5 as the C++ fusion and evaluator take them) sends the sweep and
+--max-supporters = 5 within 70 m, as the C++ fusion and evaluator take them) sends the sweep and
 reported pose of frame t - k, k drawn uniformly in 0..L when frame t - k belongs to the same
 route and holds an agent with the same id (else k = 0), its pose perturbed by Gaussian noise;
 every agent is encoded, each supporter's confidence is confidence_map(its own heatmap), and
@@ -226,8 +229,10 @@ def frame_metadata(path):
 
 
 # kernels/include/s2d/kernels/attention.hpp kMaxAgents = 6: the C++ fusion (and the evaluator,
-# sim_harness/src/perception_eval.cpp) takes the ego and the nearest 5 supporters.
+# sim_harness/src/perception_eval.cpp) takes the ego and the nearest 5 supporters within
+# OpenCOOD's communication range of 70 m.
 MAX_SUPPORTERS = 5
+COMMUNICATION_RANGE_M = 70.0
 
 
 class FusionSamples:
@@ -261,8 +266,10 @@ class FusionSamples:
                     seen |= frame[f"agent{a}.visibility"] >= 1
                 boxes, classes = boxes_in_sensor_frame(frame, 0, ref, seen=seen)
                 ex, ey, _ = frame["agent0.pose_true"]
-                near = sorted(range(1, len(agents)), key=lambda a: math.hypot(frame[f"agent{a}.pose_true"][0] - ex,
-                                                                              frame[f"agent{a}.pose_true"][1] - ey))
+                def distance(a):
+                    return math.hypot(frame[f"agent{a}.pose_true"][0] - ex, frame[f"agent{a}.pose_true"][1] - ey)
+
+                near = sorted((a for a in range(1, len(agents)) if distance(a) <= COMMUNICATION_RANGE_M), key=distance)
                 dropped += max(0, len(near) - max_supporters)
                 sups = []
                 for a in sorted(near[:max_supporters]):

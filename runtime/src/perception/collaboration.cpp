@@ -31,13 +31,14 @@ void quantise(kernels::ConstHwc features, SparseFeatures& out) noexcept {
     const float* v = base + static_cast<std::size_t>(out.cells[i]) * d;
     for (std::size_t c = 0; c < d; ++c) out.scales[c] = std::max(out.scales[c], std::fabs(v[c]));
   }
-  for (std::size_t c = 0; c < d; ++c) out.scales[c] /= 127.0F;
+  // A channel that is zero on every sent cell still gets a positive scale: validation refuses
+  // scales <= 0, and q = 0 decodes to 0 whatever the scale.
+  for (std::size_t c = 0; c < d; ++c) out.scales[c] = out.scales[c] > 0.0F ? out.scales[c] / 127.0F : 1.0F;
   for (std::size_t i = 0; i < out.count; ++i) {
     const float* v = base + static_cast<std::size_t>(out.cells[i]) * d;
     std::int8_t* q = out.values.data() + i * d;
     for (std::size_t c = 0; c < d; ++c) {
-      const float scaled = out.scales[c] > 0.0F ? v[c] / out.scales[c] : 0.0F;
-      q[c] = static_cast<std::int8_t>(std::clamp(std::lround(scaled), -127L, 127L));
+      q[c] = static_cast<std::int8_t>(std::clamp(std::lround(v[c] / out.scales[c]), -127L, 127L));
     }
   }
 }
@@ -86,8 +87,8 @@ Status select_cells(const SelectionArgs& args, SparseFeatures& out) noexcept {
       (!everything && (!same_plane(f, args.request) || args.request.shape(2) != 1))) {
     return Status(Errc::kInvalidArgument, "select_cells: maps must share H x W; features dense H x W x D");
   }
-  if (args.scratch.size() < cells || out.cells.size() < cells || out.confidence.size() < cells ||
-      out.values.size() < cells * d || out.scales.size() < d) {
+  if (args.scratch.size() < cells || out.cells.size() < cells || out.values.size() < cells * d ||
+      out.scales.size() < d) {
     return Status(Errc::kInvalidArgument, "select_cells: buffers must hold every cell of the grid");
   }
   const std::int64_t w = f.shape(1);
@@ -107,31 +108,66 @@ Status select_cells(const SelectionArgs& args, SparseFeatures& out) noexcept {
             [](const ScoredCell& a, const ScoredCell& b) { return a.cell < b.cell; });
   out.channels = static_cast<int>(d);
   out.count = kept;
-  for (std::size_t i = 0; i < kept; ++i) {
-    const std::uint32_t cell = args.scratch[i].cell;
-    out.cells[i] = cell;
-    out.confidence[i] = args.confidence(static_cast<std::int64_t>(cell) / w, static_cast<std::int64_t>(cell) % w, 0);
-  }
+  for (std::size_t i = 0; i < kept; ++i) out.cells[i] = args.scratch[i].cell;
   quantise(f, out);
   return Status::ok();
 }
 
-Status scatter_message(const SparseFeatures& message, kernels::Hwc features, kernels::Hwc confidence) noexcept {
-  const auto d = static_cast<std::size_t>(message.channels);
-  if (!same_plane(features, confidence) || confidence.shape(2) != 1 ||
-      static_cast<std::size_t>(features.shape(2)) != d || !is_dense(features) || !is_dense(confidence)) {
+platform::Expected<std::size_t, Status> pack_messages(const SparseFeatures& selection, const MessageHeader& header,
+                                                      std::span<v2x::FeatureMessage> out) noexcept {
+  const std::size_t n = messages_for(selection.count);
+  const auto d = static_cast<std::size_t>(selection.channels);
+  if (out.size() < n) return platform::unexpected(Status(Errc::kCapacityExceeded, "pack_messages: too few messages"));
+  if (d == 0 || d > v2x::kMaxFeatureChannels) {
+    return platform::unexpected(Status(Errc::kInvalidArgument, "pack_messages: channels out of range"));
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    v2x::FeatureMessage& m = out[k];
+    const std::size_t first = k * v2x::kMaxFeatureCells;
+    const std::size_t cells = std::min(selection.count - std::min(first, selection.count), v2x::kMaxFeatureCells);
+    m.sender = header.sender;
+    m.requester = header.requester;
+    m.sequence = header.first_sequence + static_cast<std::uint32_t>(k);
+    m.generation_ns = header.generation_ns;
+    m.predicted_for_ns = header.generation_ns;
+    m.steps = 0;
+    m.grid_rows = header.grid_rows;
+    m.grid_cols = header.grid_cols;
+    m.channels = static_cast<std::uint16_t>(d);
+    m.quantisation = v2x::Quantisation::kInt8PerChannel;
+    std::copy_n(selection.scales.begin(), d, m.scales.begin());
+    m.cell_count = static_cast<std::uint32_t>(cells);
+    std::copy_n(selection.cells.begin() + static_cast<std::ptrdiff_t>(first), cells, m.cell_indices.begin());
+    std::copy_n(selection.values.begin() + static_cast<std::ptrdiff_t>(first * d), cells * d, m.values.begin());
+  }
+  return n;
+}
+
+void clear_received(kernels::Hwc features, kernels::Hwc confidence) noexcept {
+  std::fill_n(features.data(), features.shape(0) * features.shape(1) * features.shape(2), 0.0F);
+  std::fill_n(confidence.data(), confidence.shape(0) * confidence.shape(1), 0.0F);
+}
+
+Status scatter_message(const v2x::FeatureMessage& message, kernels::ConstHwc sender_confidence, kernels::Hwc features,
+                       kernels::Hwc confidence) noexcept {
+  const std::size_t d = message.channels;
+  if (!same_plane(features, confidence) || !same_plane(features, sender_confidence) || confidence.shape(2) != 1 ||
+      sender_confidence.shape(2) != 1 || static_cast<std::size_t>(features.shape(2)) != d || !is_dense(features) ||
+      !is_dense(confidence) || !is_dense(sender_confidence)) {
     return Status(Errc::kInvalidArgument, "scatter_message: maps must be H x W x D and H x W x 1, dense");
   }
   const std::size_t cells = static_cast<std::size_t>(features.shape(0) * features.shape(1));
-  std::fill_n(features.data(), cells * d, 0.0F);
-  std::fill_n(confidence.data(), cells, 0.0F);
-  for (std::size_t i = 0; i < message.count; ++i) {
-    const std::uint32_t cell = message.cells[i];
+  if (message.grid_rows != features.shape(0) || message.grid_cols != features.shape(1) ||
+      message.cell_count > v2x::kMaxFeatureCells) {
+    return Status(Errc::kInvalidArgument, "scatter_message: the message's grid is not the receiver's");
+  }
+  for (std::size_t i = 0; i < message.cell_count; ++i) {
+    const std::uint32_t cell = message.cell_indices[i];
     if (cell >= cells) return Status(Errc::kOutOfRange, "scatter_message: cell index outside the grid");
     float* v = features.data() + static_cast<std::size_t>(cell) * d;
     const std::int8_t* q = message.values.data() + i * d;
     for (std::size_t c = 0; c < d; ++c) v[c] = static_cast<float>(q[c]) * message.scales[c];
-    confidence.data()[cell] = message.confidence[i];
+    confidence.data()[cell] = sender_confidence.data()[cell];
   }
   return Status::ok();
 }

@@ -12,6 +12,7 @@
 
 #include "s2d/kernels/kernel_table.hpp"
 #include "s2d/platform/alloc_counter.hpp"
+#include "s2d/runtime/v2x/validation.hpp"
 
 namespace s2d::runtime::perception {
 namespace {
@@ -136,8 +137,8 @@ struct Exchange {
   std::vector<std::uint32_t> cells = std::vector<std::uint32_t>(kCells);
   std::vector<std::int8_t> values = std::vector<std::int8_t>(kCells * kD);
   std::vector<float> scales = std::vector<float>(kD);
-  std::vector<float> sent_conf = std::vector<float>(kCells);
-  SparseFeatures message{cells, values, scales, sent_conf, 0, 0};
+  SparseFeatures message{cells, values, scales, 0, 0};
+  std::vector<v2x::FeatureMessage> wire = std::vector<v2x::FeatureMessage>(2);
 
   Exchange() {
     for (int i = 0; i < kCells; ++i) {
@@ -152,6 +153,17 @@ struct Exchange {
             threshold,
             max_cells,
             scratch};
+  }
+  // Packs the selection and scatters it back, as sender and receiver do.
+  void round_trip(std::vector<float>& dense, std::vector<float>& dense_conf) {
+    const MessageHeader header{7, 1, 100, 5'000'000'000, kH, kW};
+    auto n = pack_messages(message, header, wire);
+    ASSERT_TRUE(n.has_value());
+    ASSERT_EQ(*n, 1U);
+    const auto f = kernels::Hwc::contiguous(dense.data(), {kH, kW, kD});
+    const auto c = kernels::Hwc::contiguous(dense_conf.data(), {kH, kW, 1});
+    clear_received(f, c);
+    ASSERT_TRUE(scatter_message(wire[0], kernels::ConstHwc::contiguous(conf.data(), {kH, kW, 1}), f, c).is_ok());
   }
   std::vector<std::uint32_t> sent() const {
     return {cells.begin(), cells.begin() + static_cast<std::ptrdiff_t>(message.count)};
@@ -168,9 +180,6 @@ TEST(SelectCells, SendsWhereRequestTimesConfidenceReachesTheThreshold) {
   x.conf[10] = 0.02F;   // 0.02 >= 0.01
   ASSERT_TRUE(select_cells(x.args(true, Exchange::kCells), x.message).is_ok());
   EXPECT_EQ(x.sent(), (std::vector<std::uint32_t>{1, 10}));
-  EXPECT_EQ(x.sent_conf[0], 0.5F);
-  EXPECT_EQ(x.sent_conf[1], 0.02F);
-  EXPECT_EQ(x.message.wire_bytes(), v2x::feature_wire_bytes(2, 2));
 }
 
 TEST(SelectCells, TheBudgetKeepsTheHighestScoresAndTiesGoToTheLowerCell) {
@@ -193,11 +202,70 @@ TEST(SelectCells, WithoutARequestEveryCellGoesAndPackingRoundTrips) {
   EXPECT_FLOAT_EQ(x.scales[0], 11.0F / 127.0F);
   EXPECT_FLOAT_EQ(x.scales[1], 22.0F / 127.0F);
   std::vector<float> dense(Exchange::kCells * Exchange::kD, -1.0F), dense_conf(Exchange::kCells, -1.0F);
-  ASSERT_TRUE(scatter_message(x.message, kernels::Hwc::contiguous(dense.data(), {3, 4, 2}),
-                              kernels::Hwc::contiguous(dense_conf.data(), {3, 4, 1}))
-                  .is_ok());
+  x.round_trip(dense, dense_conf);
+  EXPECT_EQ(x.wire[0].sender, 7U);
+  EXPECT_EQ(x.wire[0].requester, 1U);
+  EXPECT_EQ(x.wire[0].sequence, 100U);
+  EXPECT_EQ(x.wire[0].cell_count, static_cast<std::uint32_t>(Exchange::kCells));
   for (std::size_t i = 0; i < dense.size(); ++i) EXPECT_NEAR(dense[i], x.features[i], 0.5F * x.scales[i % 2] + 1e-6F);
   for (float c : dense_conf) EXPECT_EQ(c, 0.0F);
+}
+
+TEST(SelectCells, AChannelThatIsZeroEverywhereStillHasAPositiveScale) {
+  Exchange x;
+  for (int i = 0; i < Exchange::kCells; ++i) x.features[static_cast<std::size_t>(2 * i + 1)] = 0.0F;
+  ASSERT_TRUE(select_cells(x.args(false, Exchange::kCells), x.message).is_ok());
+  EXPECT_GT(x.scales[1], 0.0F);
+  for (std::size_t i = 0; i < x.message.count; ++i) EXPECT_EQ(x.values[2 * i + 1], 0);
+}
+
+TEST(PackMessages, SplitsIntoMessagesOfAtMostTheirCapacityAndPassesValidation) {
+  // Every cell of the default grid (27648) with D = 32 needs 4 messages of <= 8192 cells.
+  const PerceptionProfile& p = default_profile();
+  const int h = p.rows(), w = p.cols(), d = p.feature_channels;
+  const auto cells = static_cast<std::size_t>(h * w);
+  std::vector<float> features(cells * static_cast<std::size_t>(d), 0.5F), conf(cells, 0.3F);
+  std::vector<ScoredCell> scratch(cells);
+  std::vector<std::uint32_t> idx(cells);
+  std::vector<std::int8_t> values(cells * static_cast<std::size_t>(d));
+  std::vector<float> scales(static_cast<std::size_t>(d));
+  SparseFeatures sel{idx, values, scales, 0, 0};
+  ASSERT_TRUE(select_cells({kernels::ConstHwc::contiguous(features.data(), {h, w, d}),
+                            kernels::ConstHwc::contiguous(conf.data(), {h, w, 1}),
+                            {},
+                            kWhere2CommThreshold,
+                            cells,
+                            scratch},
+                           sel)
+                  .is_ok());
+  ASSERT_EQ(messages_for(cells), 4U);
+  std::vector<v2x::FeatureMessage> wire(4);
+  const MessageHeader header{9, 2, 0, 1'000'000'000, static_cast<std::uint16_t>(h), static_cast<std::uint16_t>(w)};
+  EXPECT_FALSE(pack_messages(sel, header, std::span(wire).first(3)).has_value());
+  auto n = pack_messages(sel, header, wire);
+  ASSERT_TRUE(n.has_value());
+  ASSERT_EQ(*n, 4U);
+  std::size_t total = 0;
+  v2x::ValidatorParams vp;
+  vp.self_id = 2;
+  vp.grid_rows = static_cast<std::uint16_t>(h);
+  vp.grid_cols = static_cast<std::uint16_t>(w);
+  vp.channels = static_cast<std::uint16_t>(d);
+  v2x::Validator validator(vp);
+  const platform::TimePoint now{std::chrono::nanoseconds(1'050'000'000)};
+  for (const v2x::FeatureMessage& m : wire) {
+    EXPECT_LE(m.cell_count, v2x::kMaxFeatureCells);
+    EXPECT_EQ(validator.check(m, now).code(), platform::Errc::kOk) << m.sequence;
+    total += m.cell_count;
+  }
+  EXPECT_EQ(total, cells);
+  EXPECT_EQ(wire[3].sequence, 3U);
+  // An empty selection is one empty message.
+  sel.count = 0;
+  auto empty = pack_messages(sel, header, wire);
+  ASSERT_TRUE(empty.has_value());
+  EXPECT_EQ(*empty, 1U);
+  EXPECT_EQ(wire[0].cell_count, 0U);
 }
 
 TEST(ScatterMessage, UnsentCellsAreZeroAndCarryNoWeight) {
@@ -209,9 +277,7 @@ TEST(ScatterMessage, UnsentCellsAreZeroAndCarryNoWeight) {
   {
     ASSERT_TRUE(platform::counting_active());
     const platform::AllocationScope scope;
-    ASSERT_TRUE(scatter_message(x.message, kernels::Hwc::contiguous(dense.data(), {3, 4, 2}),
-                                kernels::Hwc::contiguous(dense_conf.data(), {3, 4, 1}))
-                    .is_ok());
+    x.round_trip(dense, dense_conf);
     EXPECT_EQ(scope.count(), 0U);
   }
   for (int i = 0; i < Exchange::kCells; ++i) {
@@ -226,16 +292,20 @@ TEST(ScatterMessage, UnsentCellsAreZeroAndCarryNoWeight) {
   EXPECT_NEAR(dense[23], -22.0F, 0.5F * x.scales[1]);
 }
 
-TEST(ScatterMessage, RefusesACellOutsideTheGrid) {
+TEST(ScatterMessage, RefusesACellOutsideTheGridOrAnotherGrid) {
   Exchange x;
   x.conf[3] = 1.0F;
   ASSERT_TRUE(select_cells(x.args(true, Exchange::kCells), x.message).is_ok());
-  x.cells[0] = 12;
   std::vector<float> dense(Exchange::kCells * Exchange::kD), dense_conf(Exchange::kCells);
-  EXPECT_EQ(scatter_message(x.message, kernels::Hwc::contiguous(dense.data(), {3, 4, 2}),
-                            kernels::Hwc::contiguous(dense_conf.data(), {3, 4, 1}))
-                .code(),
-            platform::Errc::kOutOfRange);
+  x.round_trip(dense, dense_conf);
+  const auto f = kernels::Hwc::contiguous(dense.data(), {3, 4, 2});
+  const auto c = kernels::Hwc::contiguous(dense_conf.data(), {3, 4, 1});
+  const auto sender_conf = kernels::ConstHwc::contiguous(x.conf.data(), {3, 4, 1});
+  x.wire[0].cell_indices[0] = 12;
+  EXPECT_EQ(scatter_message(x.wire[0], sender_conf, f, c).code(), platform::Errc::kOutOfRange);
+  x.wire[0].cell_indices[0] = 3;
+  x.wire[0].grid_cols = 5;
+  EXPECT_EQ(scatter_message(x.wire[0], sender_conf, f, c).code(), platform::Errc::kInvalidArgument);
 }
 
 TEST(SelectCells, RefusesShortBuffersAndMismatchedMaps) {

@@ -10,6 +10,12 @@
 //               attention fusion with confidence weights
 //   full        every cell, attention fusion (the ideal-communication upper bound)
 //
+// Messages: a supporter's selection travels as V2X feature messages (at most
+// kMaxFeatureCells cells each, so `full` takes several), which the ego's v2x::Validator
+// checks before they are scattered (a message older than its 700 ms lifespan is refused).
+// The weights of the attention are the sender's confidence map as its BSM carries it, at
+// full resolution and not quantised to the BSM's 8 bits (a small optimism).
+//
 // Latency: each supporter's message is built from its sweep of the frame that is current at
 // arrival, i.e. `delay` 0.1 s frames before the ego's, delay = round(tau / 100 ms) with tau
 // from the channel model (DSRC over the message's bytes and distance, every random term
@@ -61,6 +67,7 @@ struct PerceptionEvalResult {
   std::uint64_t frames = 0;
   std::uint64_t messages = 0;       // supporter messages fused
   std::uint64_t late_messages = 0;  // dropped: later than the history
+  std::uint64_t rejected_messages = 0;  // feature messages v2x::Validator refused (stale, ...)
   std::uint64_t bytes = 0;          // feature bytes sent over all frames
   std::uint64_t cells_sent = 0;
   std::uint64_t cells_offered = 0;  // messages x H x W

@@ -6,8 +6,9 @@
 //   selection    M_ji = 1(R_i * Conf_j >= p_thre)     what supporter j sees and i asks for,
 //                capped at the cells the byte budget |M_ji| <= b_ji x Delta allows (the
 //                highest R_i * Conf_j first)
-//   message      F_j x M_ji: the selected cells' features, int8 per channel (as the V2X
-//                feature message), plus Conf_j at those cells for the attention weights
+//   message      F_j x M_ji: the selected cells' features, int8 per channel, in V2X feature
+//                messages of at most kMaxFeatureCells cells each; the receiver weights them
+//                by Conf_j, which it has from the sender's BSM
 //
 // Maps live in each agent's own BEV grid (the profile's box around its sensor). A map of
 // agent `from` is brought into the grid of agent `to` by the kernels' affine warp with
@@ -41,20 +42,14 @@ inline constexpr float kWhere2CommThreshold = 0.01F;
 // R = 1 - Conf, elementwise over H x W x 1 maps of equal shape.
 [[nodiscard]] platform::Status request_map(kernels::ConstHwc confidence, kernels::Hwc request) noexcept;
 
-// The sparse message: views into storage the caller sized for every cell of the grid.
+// The sender's selection before it is split into messages: views into storage the caller
+// sized for every cell of the grid.
 struct SparseFeatures {
   std::span<std::uint32_t> cells;  // row * W + col of the sender's grid, ascending
   std::span<std::int8_t> values;   // cells.size() * channels, cell-major
-  std::span<float> scales;         // per channel: value = q * scale
-  std::span<float> confidence;     // Conf_j at each sent cell
+  std::span<float> scales;         // per channel: value = q * scale (> 0, as validation wants)
   std::size_t count = 0;           // cells used
   int channels = 0;
-
-  // What it costs on the wire (the V2X feature message's CDR payload; the confidence of the
-  // sent cells travels in the BSM's confidence map, counted there).
-  [[nodiscard]] std::size_t wire_bytes() const noexcept {
-    return v2x::feature_wire_bytes(count, static_cast<std::size_t>(channels));
-  }
 };
 
 struct ScoredCell {
@@ -77,13 +72,36 @@ struct SelectionArgs {
 // and their quantised features. kInvalidArgument on mismatched shapes or short buffers.
 [[nodiscard]] platform::Status select_cells(const SelectionArgs& args, SparseFeatures& out) noexcept;
 
+// What every message of one selection carries besides its cells.
+struct MessageHeader {
+  std::uint32_t sender = 0;
+  std::uint32_t requester = 0;
+  std::uint32_t first_sequence = 0;  // message k gets first_sequence + k
+  std::int64_t generation_ns = 0;    // when the sender's sweep was taken
+  std::uint16_t grid_rows = 0;
+  std::uint16_t grid_cols = 0;
+};
+
+// Messages a selection of `cells` cells needs.
+[[nodiscard]] constexpr std::size_t messages_for(std::size_t cells) noexcept {
+  return cells == 0 ? 1 : (cells + v2x::kMaxFeatureCells - 1) / v2x::kMaxFeatureCells;
+}
+
+// Splits the selection into messages_for(count) feature messages (at least one, which may
+// be empty: "nothing for you" is an answer too) and returns how many. kCapacityExceeded when
+// `out` is too short; no prediction (steps 0: the DPP issue fills that in).
+[[nodiscard]] platform::Expected<std::size_t, platform::Status> pack_messages(
+    const SparseFeatures& selection, const MessageHeader& header, std::span<v2x::FeatureMessage> out) noexcept;
+
 // Cells that fit a byte budget with `channels` channels per cell.
 [[nodiscard]] std::size_t cells_within_budget(std::size_t budget_bytes, int channels) noexcept;
 
-// The receiver's dense view of a message in the sender's grid: dequantised features at the
-// sent cells and 0 elsewhere, Conf_j at the sent cells and 0 elsewhere (so cells that were
-// not sent carry no attention weight).
-[[nodiscard]] platform::Status scatter_message(const SparseFeatures& message, kernels::Hwc features,
-                                               kernels::Hwc confidence) noexcept;
+// The receiver's dense view of one sender's messages in the sender's grid: clear_received()
+// once, then scatter_message() per validated message: dequantised features at the sent
+// cells and 0 elsewhere, the sender's Conf_j (from its BSM, H x W x 1) at the sent cells and
+// 0 elsewhere, so cells that were not sent carry no attention weight.
+void clear_received(kernels::Hwc features, kernels::Hwc confidence) noexcept;
+[[nodiscard]] platform::Status scatter_message(const v2x::FeatureMessage& message, kernels::ConstHwc sender_confidence,
+                                               kernels::Hwc features, kernels::Hwc confidence) noexcept;
 
 }  // namespace s2d::runtime::perception

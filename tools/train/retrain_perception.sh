@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Retrains the committed perception weights (runtime/models/perception_default.safetensors)
+# from nothing but the SIL harness, with the settings that made them:
+#   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
+#      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
+#   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame;
+#   3. the fusion layer on the frozen detector, every 6th frame, latency 0-600 ms and pose noise;
+#   4. the result and its model card copied into runtime/models/.
+# About 60 minutes on 2 cores (the detector ~45, the fusion ~15); both stages checkpoint every
+# epoch, and running this again continues where it stopped (datasets already written are kept).
+#   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
+set -euo pipefail
+src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+s2d=${S2D:-$src/build/release/tools/s2d}
+work=${1:-$src/build/train}
+py=/usr/bin/python3  # Debian's PyTorch; the python3 on PATH may lack it
+train="$py $src/tools/train/train_perception.py"
+[ -x "$s2d" ] || { echo "no $s2d: build first (tools/dev.sh build)" >&2; exit 2; }
+mkdir -p "$work"
+
+dataset() {  # NAME SEED FRAMES
+  [ -f "$work/$1/meta.json" ] || "$s2d" sil dataset --seed "$2" --sense-every 2 --frames "$3" --out "$work/$1"
+}
+dataset train1 1 2500
+dataset val2 2 600
+
+resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
+detector="$work/detector"
+if [ ! -f "$detector/perception_default.safetensors" ]; then
+  $train --train "$work/train1" --val "$work/val2" --every 10 --out "$detector" --epochs 12 --batch 4 --lr 2e-3 \
+    --seed 1 --note "ego detector, every agent's sweeps" $(resume "$detector")
+fi
+fusion="$work/fusion"
+if [ ! -f "$fusion/perception_default.safetensors" ]; then
+  $train --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
+    --every 6 --out "$fusion" --epochs 4 --seed 1 --note "fusion on the frozen detector" $(resume "$fusion")
+fi
+cp "$fusion/perception_default.safetensors" "$src/runtime/models/"
+cp "$fusion/model_card.json" "$fusion/model_card.md" "$src/runtime/models/"
+echo "runtime/models/ updated; score it with: $s2d eval perception --policy full --frames 300 --json -"
