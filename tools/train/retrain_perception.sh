@@ -5,7 +5,8 @@
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
 #   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame;
 #   3. the fusion layer on the frozen detector, every 6th frame, latency 0-600 ms and pose noise;
-#   4. the result and its model card copied into runtime/models/.
+#   4. the result and its model card copied into runtime/models/, and the card given the AP of
+#      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # About 60 minutes on 2 cores (the detector ~45, the fusion ~15); both stages checkpoint every
 # epoch, and running this again continues where it stopped (datasets already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
@@ -35,6 +36,21 @@ if [ ! -f "$fusion/perception_default.safetensors" ]; then
   $train --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
     --every 6 --out "$fusion" --epochs 4 --seed 1 --note "fusion on the frozen detector" $(resume "$fusion")
 fi
-cp "$fusion/perception_default.safetensors" "$src/runtime/models/"
-cp "$fusion/model_card.json" "$fusion/model_card.md" "$src/runtime/models/"
-echo "runtime/models/ updated; score it with: $s2d eval perception --policy full --frames 300 --json -"
+models="$src/runtime/models"
+cp "$fusion/perception_default.safetensors" "$fusion/model_card.json" "$fusion/model_card.md" "$models/"
+# What the weights reach, into their card: every policy on held-out routes (seed 3).
+runs=()
+for policy in none max where2comm full; do
+  "$s2d" eval perception --policy "$policy" --frames 300 --seed 3 --weights "$models/perception_default.safetensors" \
+    --json "$work/eval_$policy.json"
+  runs+=("$work/eval_$policy.json")
+done
+for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do  # the occlusion scenarios
+  for policy in none where2comm full; do
+    "$s2d" eval perception --policy "$policy" --frames 150 --seed 3 --scenario "$scenario" \
+      --weights "$models/perception_default.safetensors" --json "$work/eval_${scenario}_$policy.json"
+    runs+=("$work/eval_${scenario}_$policy.json")
+  done
+done
+$py "$src/tools/train/card_eval.py" "$models" "${runs[@]}"
+echo "runtime/models/ updated (weights, model card with the evaluation)"

@@ -1,0 +1,52 @@
+#!/usr/bin/python3
+"""Appends the AP of `s2d eval perception` runs to a model card (model_card.md and .json).
+
+    card_eval.py CARD_DIR EVAL.json [EVAL.json ...]
+
+Each EVAL.json is the --json output of one run (one policy, its frames, seed and scenario);
+the card gets one table row per run, so the weights and what they reach stay together.
+"""
+
+import json
+import os
+import sys
+
+
+def fmt(v):
+    return "-" if v is None else f"{v:.3f}"
+
+
+def row(j):
+    ap = j["ap"]
+    scope = j["config"]["scenario"]
+    cells = f"{100 * j['cells_share']:.1f} %"
+    ego = j["ego_visible_20"]["ap"]["vehicle"]["0.5"]
+    return (f"| {j['policy']} | {scope} (seed {j['config']['seed']}) | {j['frames']} | {fmt(j['composite_ap'])} | "
+            + " | ".join(fmt(ap[c]["0.5"]) for c in ("vehicle", "bicycle", "pedestrian"))
+            + f" | {fmt(ego)} | {j['bytes_per_frame']:.0f} | {cells} |")
+
+
+def main():
+    if len(sys.argv) < 3:
+        raise SystemExit(__doc__)
+    card_dir, runs = sys.argv[1], [json.load(open(p, encoding="utf-8")) for p in sys.argv[2:]]
+    lines = ["", "## Evaluation (`s2d eval perception`, held-out routes)", "",
+             "| policy | routes | frames | composite AP | vehicle AP@0.5 | bicycle AP@0.5 | pedestrian AP@0.5 | "
+             "vehicle AP@0.5, ego sees >= 20 points | bytes/frame | cells sent |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += [row(j) for j in runs]
+    lines += ["", "Ground truth: boxes in the ego's grid that some agent's LiDAR hits; composite AP = 0.3 AP@0.3 + "
+              "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "
+              "\"Perception evaluation\").", ""]
+    with open(os.path.join(card_dir, "model_card.md"), "a", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+    path = os.path.join(card_dir, "model_card.json")
+    with open(path, encoding="utf-8") as f:
+        card = json.load(f)
+    card.setdefault("evaluation", []).extend(runs)
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(card, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
