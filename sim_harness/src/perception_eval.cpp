@@ -126,6 +126,7 @@ class Evaluator {
     PerceptionEvalResult out = result_;
     out.all = all_.result();
     out.ego_visible = ego_visible_.result();
+    out.occluded = occluded_.result();
     return out;
   }
 
@@ -389,7 +390,8 @@ class Evaluator {
   // Ground truth in the ego's true sensor frame, split by who sees it, then into both tallies.
   void score(const SensedFrame& f, const FrameView& view, const AgentSweep& ego) {
     const rp::PerceptionProfile& p = model_->profile();
-    std::vector<kernels::Detection> seen, unseen, ego_seen, ego_unseen;
+    const OcclusionRule occlusion;  // the harness's definition: ego < 5 points, a supporter >= 20
+    std::vector<kernels::Detection> seen, unseen, ego_seen, ego_unseen, hidden, not_hidden;
     for (std::size_t j = 0; j < f.objects.size(); ++j) {
       const ObjectState& o = f.objects[j];
       if (o.agent && o.agent_index == view.scenario.ego) continue;
@@ -407,13 +409,20 @@ class Evaluator {
       box.height = static_cast<float>(o.box.height);
       box.yaw = static_cast<float>(std::remainder(o.box.pose.yaw - ego.true_pose.yaw, 2.0 * std::numbers::pi));
       box.cls = static_cast<std::int32_t>(o.cls);
-      std::uint32_t hits = 0;
-      for (const AgentSweep& s : f.sweeps) hits = std::max(hits, s.object_hits[j]);
+      std::uint32_t hits = 0, others = 0;
+      for (const AgentSweep& s : f.sweeps) {
+        hits = std::max(hits, s.object_hits[j]);
+        if (s.agent != ego.agent) others = std::max(others, s.object_hits[j]);
+      }
+      const std::uint32_t own = ego.object_hits[j];
       (hits >= 1 ? seen : unseen).push_back(box);
-      (ego.object_hits[j] >= kEgoVisiblePoints ? ego_seen : ego_unseen).push_back(box);
+      (own >= kEgoVisiblePoints ? ego_seen : ego_unseen).push_back(box);
+      const bool occluded = own < occlusion.ego_max_points && others >= occlusion.supporter_min_points;
+      (occluded ? hidden : not_hidden).push_back(box);
     }
     all_.add_frame(detections_, seen, unseen);
     ego_visible_.add_frame(detections_, ego_seen, ego_unseen);
+    occluded_.add_frame(detections_, hidden, not_hidden);
     if (dump_) {
       dump_line_.clear();
       write_detection_lines(dump_line_, result_.frames, detections_, seen, unseen);
@@ -440,7 +449,7 @@ class Evaluator {
   std::FILE* dump_ = nullptr;
   std::string dump_line_;
   PerceptionEvalResult result_;
-  DetectionEvaluator all_, ego_visible_;
+  DetectionEvaluator all_, ego_visible_, occluded_;
 };
 
 }  // namespace
@@ -559,6 +568,11 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
       {"composite_ap", r.ego_visible.merged.present ? nlohmann::ordered_json(r.ego_visible.merged.composite)
                                                     : nlohmann::ordered_json(nullptr)},
       {"ap", ap_by_class(r.ego_visible)}};
+  // Detections of the boxes the ego sees match their (ignored) boxes and drop out: what is
+  // left ranks the detections of hidden boxes against the false alarms.
+  j["occluded"] = {{"composite_ap", r.occluded.merged.present ? nlohmann::ordered_json(r.occluded.merged.composite)
+                                                              : nlohmann::ordered_json(nullptr)},
+                   {"ap", ap_by_class(r.occluded)}};
   j["messages"] = r.messages;
   j["late_messages"] = r.late_messages;
   j["rejected_messages"] = r.rejected_messages;
@@ -577,7 +591,7 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
                  {"weights", config.weights_path}};
   j["ground_truth"] =
       "boxes in the ego grid that some agent's LiDAR hits; unseen boxes ignored (ego_visible_20: boxes the ego hits "
-      "with >= 20 points)";
+      "with >= 20 points; occluded: boxes the ego hits with < 5 points and another agent with >= 20)";
   return j.dump(2);
 }
 

@@ -61,6 +61,10 @@ void print_table(std::FILE* out, const sim::PerceptionEvalResult& r, const sim::
     std::fprintf(out, "  vehicles the ego sees with >= 20 points: AP@0.5 %.3f (%llu boxes)\n", ego_vehicle.ap[1],
                  static_cast<unsigned long long>(r.ego_visible.counts[0].ground_truths));
   }
+  if (r.occluded.merged.present) {
+    std::fprintf(out, "  boxes hidden from the ego that another agent sees: composite AP %.3f, AP@0.3 %.3f\n",
+                 r.occluded.merged.composite, r.occluded.merged.ap[0]);
+  }
   const double bytes = r.bytes_per_frame();
   std::fprintf(
       out, "  sent: %.0f bytes/frame (log2 %.2f), %.2f %% of cells, %llu messages (%llu late), %.1f ms mean latency\n",
@@ -79,9 +83,11 @@ sim::Rgb class_colour(std::int32_t cls) {
 }
 
 // The grid's box in the sensor frame, the scan's points and the detections, scores printed.
-platform::Expected<void, platform::InitError> render_scan(const std::string& path, std::span<const runtime::PointXYZI> points,
-                                                std::span<const kernels::Detection> detections,
-                                                const rp::PerceptionProfile& profile, const std::string& title) {
+platform::Expected<void, platform::InitError> render_scan(const std::string& path,
+                                                          std::span<const runtime::PointXYZI> points,
+                                                          std::span<const kernels::Detection> detections,
+                                                          const rp::PerceptionProfile& profile,
+                                                          const std::string& title) {
   const kernels::PillarGrid& g = profile.grid;
   auto canvas = sim::Canvas::create({{g.x_min, g.y_min}, {g.x_max, g.y_max}}, 0.05);
   if (!canvas) return platform::unexpected(canvas.error());
@@ -103,8 +109,8 @@ platform::Expected<void, platform::InitError> render_scan(const std::string& pat
     canvas->draw_polyline(heading, class_colour(d.cls), 0.08);
     char score[16];
     std::snprintf(score, sizeof score, "%.2f", static_cast<double>(d.score));
-    canvas->draw_text(canvas->to_pixel({static_cast<double>(d.x + 0.5F * d.length), static_cast<double>(d.y)}), score, class_colour(d.cls),
-                      0.4);
+    canvas->draw_text(canvas->to_pixel({static_cast<double>(d.x + 0.5F * d.length), static_cast<double>(d.y)}), score,
+                      class_colour(d.cls), 0.4);
   }
   canvas->draw_circle({0.0, 0.0}, 0.6, sim::Palette{}.ego);
   canvas->draw_text({8.0, 22.0}, title, {255, 255, 255}, 0.6);

@@ -21,9 +21,10 @@ def row(j):
     scope = j["config"]["scenario"]
     cells = f"{100 * j['cells_share']:.1f} %"
     ego = j["ego_visible_20"]["ap"]["vehicle"]["0.5"]
+    hidden = j["occluded"]["composite_ap"]
     return (f"| {j['policy']} | {scope} (seed {j['config']['seed']}) | {j['frames']} | {fmt(j['composite_ap'])} | "
             + " | ".join(fmt(ap[c]["0.5"]) for c in ("vehicle", "bicycle", "pedestrian"))
-            + f" | {fmt(ego)} | {j['bytes_per_frame']:.0f} | {cells} |")
+            + f" | {fmt(ego)} | {fmt(hidden)} | {j['bytes_per_frame']:.0f} | {cells} |")
 
 
 def main():
@@ -32,10 +33,11 @@ def main():
     card_dir, runs = sys.argv[1], [json.load(open(p, encoding="utf-8")) for p in sys.argv[2:]]
     lines = ["", "## Evaluation (`s2d eval perception`, held-out routes)", "",
              "| policy | routes | frames | composite AP | vehicle AP@0.5 | bicycle AP@0.5 | pedestrian AP@0.5 | "
-             "vehicle AP@0.5, ego sees >= 20 points | bytes/frame | cells sent |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "vehicle AP@0.5, ego sees >= 20 points | composite AP, hidden from the ego | bytes/frame | cells sent |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines += [row(j) for j in runs]
-    lines += ["", "Ground truth: boxes in the ego's grid that some agent's LiDAR hits; composite AP = 0.3 AP@0.3 + "
+    lines += ["", "Ground truth: boxes in the ego's grid that some agent's LiDAR hits (hidden: those the ego hits with "
+              "< 5 points and another agent with >= 20); composite AP = 0.3 AP@0.3 + "
               "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "
               "\"Perception evaluation\").", ""]
     with open(os.path.join(card_dir, "model_card.md"), "a", encoding="utf-8") as f:

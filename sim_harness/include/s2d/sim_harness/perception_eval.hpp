@@ -27,7 +27,9 @@
 // Ground truth: every road user but the ego whose box centre lies in the ego's grid, in the
 // ego's true sensor frame. A box that no agent of the frame hits with a LiDAR point is
 // ignored (no policy could detect it); the second tally counts only boxes the ego itself hits
-// with at least 20 points (the check that the ego-only detector is a real one).
+// with at least 20 points (the check that the ego-only detector is a real one); the
+// third only boxes hidden from the ego that another agent sees well (suite.hpp's
+// OcclusionRule), so it shows what collaboration adds.
 
 #include <cstdint>
 #include <functional>
@@ -64,11 +66,14 @@ struct PerceptionEvalConfig {
 struct PerceptionEvalResult {
   DetectionEvalResult all;          // ground truth some agent hits; the rest ignored
   DetectionEvalResult ego_visible;  // ground truth the ego hits with >= 20 points
+  // Ground truth hidden from the ego (< 5 of its points) that another agent hits with >= 20
+  // (the harness's occlusion rule): what only collaboration can find.
+  DetectionEvalResult occluded;
   std::uint64_t frames = 0;
-  std::uint64_t messages = 0;       // supporter messages fused
-  std::uint64_t late_messages = 0;  // dropped: later than the history
+  std::uint64_t messages = 0;           // supporter messages fused
+  std::uint64_t late_messages = 0;      // dropped: later than the history
   std::uint64_t rejected_messages = 0;  // feature messages v2x::Validator refused (stale, ...)
-  std::uint64_t bytes = 0;          // feature bytes sent over all frames
+  std::uint64_t bytes = 0;              // feature bytes sent over all frames
   std::uint64_t cells_sent = 0;
   std::uint64_t cells_offered = 0;  // messages x H x W
   double latency_ms_sum = 0.0;
