@@ -293,11 +293,13 @@ class Evaluator {
     return static_cast<std::int64_t>(frame) * 100'000'000;
   }
 
-  [[nodiscard]] v2x::Validator& validator() {
+  // The ego's receive-side validator, made on the route's first message (the ego's id is
+  // known from then on; start_route() drops it with the route's agents).
+  [[nodiscard]] v2x::Validator& validator(std::uint32_t self_id) {
     if (!validator_) {
       const rp::PerceptionProfile& p = model_->profile();
       v2x::ValidatorParams params;
-      params.self_id = requester_id_;
+      params.self_id = self_id;
       params.grid_rows = static_cast<std::uint16_t>(p.rows());
       params.grid_cols = static_cast<std::uint16_t>(p.cols());
       params.channels = static_cast<std::uint16_t>(p.feature_channels);
@@ -346,12 +348,11 @@ class Evaluator {
     result_.cells_sent += slot.selection.count;
     result_.cells_offered += all_cells;
 
-    requester_id_ = x.requester;
     rp::clear_received(slot.received.view(), slot.received_confidence.view());
     bool accepted = false;
     const platform::TimePoint now{std::chrono::nanoseconds(frame_ns(x.now_frame))};
     for (std::size_t m = 0; m < *packed; ++m) {
-      if (!validator().check(slot.wire[m], now).is_ok()) {
+      if (!validator(x.requester).check(slot.wire[m], now).is_ok()) {
         ++result_.rejected_messages;
         continue;
       }
@@ -439,7 +440,6 @@ class Evaluator {
   std::deque<FrameSnapshot> history_;
   std::map<std::uint32_t, std::size_t> last_bytes_;
   std::map<std::uint32_t, std::uint32_t> sequences_;
-  std::uint32_t requester_id_ = 0;
   std::optional<v2x::Validator> validator_;
   std::vector<float> xyzi_;
   Map ego_features_, ego_confidence_, ego_request_;

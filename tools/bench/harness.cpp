@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <string>
 
 namespace s2d::tools::bench {
@@ -84,6 +86,24 @@ void print_row(std::FILE* out, const json& r) {
   }
   if (r.contains("speedup_vs_1thread")) std::fprintf(out, "  x%.2f vs 1 thread", r["speedup_vs_1thread"].get<double>());
   std::fprintf(out, "\n");
+}
+
+std::string source_dir() {
+  const char* env = std::getenv("S2D_SOURCE_DIR");
+  return env != nullptr && *env != '\0' ? env : S2D_DEFAULT_SOURCE_DIR;
+}
+
+std::string output_of(const std::string& command, const char* program) {
+  std::FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return {};
+  std::string output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
+  if (pclose(pipe) != 0) {
+    std::fprintf(stderr, "%s: failed: %s\n", program, command.c_str());
+    return {};
+  }
+  return output;
 }
 
 }  // namespace s2d::tools::bench

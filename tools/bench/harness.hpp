@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdio>
 #include <functional>
+#include <string>
 #include <nlohmann/json.hpp>
 #include <thread>
 #include <vector>
@@ -47,5 +48,12 @@ class Team {
 // share of the machine limit that binds the case.
 [[nodiscard]] json record_of(const BenchCase& bc, int threads, const char* variant, double ms, const MachineLimits& limits);
 void print_row(std::FILE* out, const json& record);
+
+// The project's source tree (S2D_SOURCE_DIR, else the one this was built from): where the
+// Python peers live.
+[[nodiscard]] std::string source_dir();
+
+// A command's standard output; empty, with a line naming `program` on stderr, when it fails.
+[[nodiscard]] std::string output_of(const std::string& command, const char* program);
 
 }  // namespace s2d::tools::bench

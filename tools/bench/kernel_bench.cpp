@@ -36,25 +36,6 @@ struct PeerTiming {
 using PeerKey = std::pair<std::string, std::string>;  // name, shape
 using PeerTable = std::map<PeerKey, std::map<std::string, PeerTiming>>;  // -> peer -> timing
 
-std::string source_dir() {
-  const char* env = std::getenv("S2D_SOURCE_DIR");
-  return env != nullptr && *env != '\0' ? env : S2D_DEFAULT_SOURCE_DIR;
-}
-
-// Runs a command and returns its standard output; empty (and a message) when it fails.
-std::string output_of(const std::string& command) {
-  std::FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return {};
-  std::string output;
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
-  if (pclose(pipe) != 0) {
-    std::fprintf(stderr, "s2d bench kernels: failed: %s\n", command.c_str());
-    return {};
-  }
-  return output;
-}
-
 // Runs tools/bench/peers.py once cold and once warm (under jemalloc when it is installed).
 bool torch_peers(const BenchOptions& options, PeerTable& table) {
   const std::string script = source_dir() + "/tools/bench/peers.py";
@@ -65,7 +46,7 @@ bool torch_peers(const BenchOptions& options, PeerTable& table) {
                           (options.quick ? " --quick" : "") + (names.empty() ? "" : " --names " + names);
     const char* jemalloc = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2";
     if (warm && std::ifstream(jemalloc).good()) command = std::string("LD_PRELOAD=") + jemalloc + " " + command;
-    const std::string output = output_of(command);
+    const std::string output = output_of(command, "s2d bench kernels");
     if (output.empty()) return false;
     for (const auto& r : json::parse(output)) {
       PeerTiming& t = table[{r["name"], r["shape"]}][r["peer"]];
@@ -81,12 +62,12 @@ std::string make_pillar_sweep() {
   const std::string file = (std::filesystem::temp_directory_path() /
                             ("s2d-bench-sweep-" + std::to_string(::getpid()) + ".bin")).string();
   const std::string command = "/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --points-only --points-out " + file;
-  if (output_of(command + " >/dev/null").empty() && !std::filesystem::exists(file)) return {};
+  if (output_of(command + " >/dev/null", "s2d bench kernels").empty() && !std::filesystem::exists(file)) return {};
   return file;
 }
 
 bool pillar_peer(PeerTable& table) {
-  const std::string output = output_of("/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --json");
+  const std::string output = output_of("/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --json", "s2d bench kernels");
   if (output.empty()) return false;
   for (const auto& r : json::parse(output)) {
     table[{r["name"], r["shape"]}][r["peer"]] = {r["peer_cold_ms"].get<double>(), r["peer_ms"].get<double>()};

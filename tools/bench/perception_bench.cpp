@@ -21,23 +21,6 @@ namespace rp = s2d::runtime::perception;
 
 constexpr int kSupporters = 4;
 
-std::string source_dir() {
-  const char* env = std::getenv("S2D_SOURCE_DIR");
-  return env != nullptr && *env != '\0' ? env : S2D_DEFAULT_SOURCE_DIR;
-}
-
-std::string output_of(const std::string& command) {
-  std::FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return {};
-  std::string output;
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, pipe) != nullptr) output += buffer;
-  if (pclose(pipe) != 0) {
-    std::fprintf(stderr, "s2d bench perception: failed: %s\n", command.c_str());
-    return {};
-  }
-  return output;
-}
 
 std::vector<float> read_floats(const std::string& file) {
   std::ifstream in(file, std::ios::binary | std::ios::ate);
@@ -147,7 +130,7 @@ int run_perception_bench(const PerceptionBenchOptions& options) {
   const std::string sweep = (dir / "sweep.bin").string();
   // The sweep of `s2d bench kernels`' pillar case: a 64-beam scan of cars and building fronts.
   (void)output_of("/usr/bin/python3 " + source_dir() + "/tools/bench/peer_pillars.py --points-only --points-out " + sweep +
-                  " >/dev/null");
+                  " >/dev/null", "s2d bench perception");
   const std::vector<float> xyzi = read_floats(sweep);
   if (xyzi.empty()) {
     std::fprintf(stderr, "s2d bench perception: no sweep (tools/bench/peer_pillars.py --points-only failed)\n");
@@ -169,7 +152,7 @@ int run_perception_bench(const PerceptionBenchOptions& options) {
     json peer;
     if (options.peer) {
       const std::string out = output_of("/usr/bin/python3 " + source_dir() + "/tools/train/bench_perception.py --weights " +
-                                        weights + " --points " + sweep + " --supporters " + std::to_string(kSupporters));
+                                        weights + " --points " + sweep + " --supporters " + std::to_string(kSupporters), "s2d bench perception");
       if (!out.empty()) peer = json::parse(out);
     }
     const char* v = kernels::variant_name(*variant);

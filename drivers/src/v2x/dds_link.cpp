@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -163,6 +164,8 @@ struct DdsV2xLink::Impl {
   platform::Expected<void, InitError> open();
   Status drain_bsms() noexcept;
   Status drain_features() noexcept;
+  template <class T, class Take, class Arrival>
+  Status drain(DelayLine<T>& line, T& scratch, const char* take_failure, Take take, Arrival arrival) noexcept;
   bool take_bsm_into(Bsm& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept;
   bool take_features_into(FeatureMessage& slot, dds_sample_info_t& info, dds_return_t& rc) noexcept;
   void remember_pose(std::uint32_t id, const runtime::v2x::Pose2D& pose) noexcept;
@@ -281,18 +284,23 @@ bool DdsV2xLink::Impl::take_features_into(FeatureMessage& slot, dds_sample_info_
   return true;
 }
 
-Status DdsV2xLink::Impl::drain_bsms() noexcept {
+// Takes every waiting sample into a free slot of `line` (or `scratch`, counted as an
+// overflow, when none is free: the reader must be emptied either way). `take` reads one
+// sample; `arrival` says when a good one becomes due, or nullopt to let it go.
+template <class T, class Take, class Arrival>
+Status DdsV2xLink::Impl::drain(DelayLine<T>& line, T& scratch, const char* take_failure, Take take,
+                               Arrival arrival) noexcept {
   for (;;) {
-    Bsm* slot = bsm_in.acquire();
-    Bsm& target = slot != nullptr ? *slot : scratch_bsm;
+    T* slot = line.acquire();
+    T& target = slot != nullptr ? *slot : scratch;
     dds_sample_info_t info{};
     dds_return_t rc = 0;
-    const bool got = take_bsm_into(target, info, rc);
+    const bool got = take(target, info, rc);
     if (!got || !info.valid_data) {
-      if (slot != nullptr) bsm_in.release(slot);
+      if (slot != nullptr) line.release(slot);
       if (rc < 0) {
         ++counters.take_failures;
-        return {Errc::kIoError, "dds_take (BSM) failed"};
+        return {Errc::kIoError, take_failure};
       }
       if (!got) return Status::ok();
       ++counters.invalid_samples;
@@ -302,52 +310,42 @@ Status DdsV2xLink::Impl::drain_bsms() noexcept {
       ++counters.overflows;
       continue;
     }
-    remember_pose(slot->sender, slot->pose);
-    bsm_in.commit(slot, clock.now());  // BSM latency is negligible (Section III-A, footnote)
+    if (const std::optional<platform::TimePoint> due = arrival(*slot)) {
+      line.commit(slot, *due);
+    } else {
+      line.release(slot);
+    }
   }
 }
 
+Status DdsV2xLink::Impl::drain_bsms() noexcept {
+  return drain(
+      bsm_in, scratch_bsm, "dds_take (BSM) failed",
+      [this](Bsm& m, dds_sample_info_t& info, dds_return_t& rc) { return take_bsm_into(m, info, rc); },
+      [this](const Bsm& m) -> std::optional<platform::TimePoint> {
+        remember_pose(m.sender, m.pose);
+        return clock.now();  // BSM latency is negligible (Section III-A, footnote)
+      });
+}
+
 Status DdsV2xLink::Impl::drain_features() noexcept {
-  for (;;) {
-    FeatureMessage* slot = features_in.acquire();
-    FeatureMessage& target = slot != nullptr ? *slot : *scratch_features;
-    dds_sample_info_t info{};
-    dds_return_t rc = 0;
-    const bool got = take_features_into(target, info, rc);
-    if (!got || !info.valid_data) {
-      if (slot != nullptr) features_in.release(slot);
-      if (rc < 0) {
-        ++counters.take_failures;
-        return {Errc::kIoError, "dds_take (features) failed"};
-      }
-      if (!got) return Status::ok();
-      ++counters.invalid_samples;
-      continue;
-    }
-    if (slot == nullptr) {
-      ++counters.overflows;
-      continue;
-    }
-    if (slot->requester != config.self_id) {  // the topic carries every pair's features
-      features_in.release(slot);
-      continue;
-    }
-    platform::Duration delay{};
-    if (config.emulate_channel) {
-      const MessageFate fate = channel.feature_fate(runtime::v2x::wire_bytes(*slot), distance_to(slot->sender));
-      if (!fate.deliver) {
-        ++counters.features_dropped;
-        features_in.release(slot);
-        continue;
-      }
-      if (fate.replace_with_noise) {
-        channel.apply_noise(*slot);
-        ++counters.features_noised;
-      }
-      delay = fate.delay;
-    }
-    features_in.commit(slot, clock.now() + delay);
-  }
+  return drain(
+      features_in, *scratch_features, "dds_take (features) failed",
+      [this](FeatureMessage& m, dds_sample_info_t& info, dds_return_t& rc) { return take_features_into(m, info, rc); },
+      [this](FeatureMessage& m) -> std::optional<platform::TimePoint> {
+        if (m.requester != config.self_id) return std::nullopt;  // the topic carries every pair's features
+        if (!config.emulate_channel) return clock.now();
+        const MessageFate fate = channel.feature_fate(runtime::v2x::wire_bytes(m), distance_to(m.sender));
+        if (!fate.deliver) {
+          ++counters.features_dropped;
+          return std::nullopt;
+        }
+        if (fate.replace_with_noise) {
+          channel.apply_noise(m);
+          ++counters.features_noised;
+        }
+        return clock.now() + fate.delay;
+      });
 }
 
 DdsV2xLink::DdsV2xLink(std::unique_ptr<Impl> impl) noexcept : impl_(std::move(impl)) {}

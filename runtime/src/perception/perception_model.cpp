@@ -408,9 +408,14 @@ Expected<void, InitError> PerceptionModel::allocate(platform::Arena& arena) {
 }
 
 void PerceptionModel::conv(const kernels::PackedConv& plan, ConstHwc source, Hwc out) const noexcept {
+  conv(plan, source, ConstHwc{}, out);
+}
+
+void PerceptionModel::conv(const kernels::PackedConv& plan, ConstHwc first, ConstHwc second, Hwc out) const noexcept {
   kernels::ConvArgs a;
   a.plan = &plan;
-  a.sources[0] = source;
+  a.sources[0] = first;
+  a.sources[1] = second;
   a.output = out;
   a.row_begin = 0;
   a.row_end = static_cast<int>(out.shape(0));
@@ -447,14 +452,7 @@ Status PerceptionModel::encode(std::span<const float> xyzi, std::size_t point_co
     std::swap(in, out);
   }
   conv_transpose(up_, in, up_map_);
-  kernels::ConvArgs merge;
-  merge.plan = &merge_;
-  merge.sources[0] = c0_;
-  merge.sources[1] = up_map_;
-  merge.output = features_;
-  merge.row_begin = 0;
-  merge.row_end = static_cast<int>(features_.shape(0));
-  kernels_->conv(merge);
+  conv(merge_, c0_, up_map_, features_);  // the concatenation [c0, u] as two sources, never built
   return Status::ok();
 }
 
@@ -519,14 +517,7 @@ Status PerceptionModel::fuse_attention(const FusionInputs& in) noexcept {
   a.scratch = attention_scratch_;
   kernels::fuse_attention(*kernels_, a);
   conv(ffn1_, attended_, hidden_);
-  kernels::ConvArgs c;
-  c.plan = &ffn2_;
-  c.sources[0] = hidden_;
-  c.sources[1] = attended_;
-  c.output = fused_;
-  c.row_begin = 0;
-  c.row_end = static_cast<int>(fused_.shape(0));
-  kernels_->conv(c);
+  conv(ffn2_, hidden_, attended_, fused_);  // [W2 | I] over [h, A]: the residual in the same pass
   return Status::ok();
 }
 

@@ -97,6 +97,8 @@ class PerceptionModel {
   [[nodiscard]] platform::Expected<void, platform::InitError> allocate(platform::Arena& arena);
   [[nodiscard]] platform::Status check_fusion(const FusionInputs& inputs) const noexcept;
   void conv(const kernels::PackedConv& plan, kernels::ConstHwc source, kernels::Hwc out) const noexcept;
+  void conv(const kernels::PackedConv& plan, kernels::ConstHwc first, kernels::ConstHwc second,
+            kernels::Hwc out) const noexcept;
   void conv_transpose(const kernels::PackedConvTranspose& plan, kernels::ConstHwc source,
                       kernels::Hwc out) const noexcept;
 
