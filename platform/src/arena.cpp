@@ -10,6 +10,8 @@
 namespace s2d::platform {
 
 namespace {
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+
 std::size_t page_size() noexcept {
   const long size = sysconf(_SC_PAGESIZE);
   return size > 0 ? static_cast<std::size_t>(size) : 4096;
@@ -18,15 +20,28 @@ std::size_t page_size() noexcept {
 
 Expected<Arena, InitError> Arena::create(std::size_t capacity_bytes) {
   if (capacity_bytes == 0) return unexpected(InitError{"arena: capacity must be greater than zero"});
-  const std::size_t page = page_size();
+  // Large arenas are placed on 2 MiB boundaries and offered to transparent huge pages: the
+  // kernels stream maps of tens of MB, and with 4 KiB pages every 4 KiB of every stream is a
+  // TLB miss and a stop for the hardware prefetchers, which do not cross a page.
+  const std::size_t page = capacity_bytes >= kHugePage ? kHugePage : page_size();
   const std::size_t rounded = (capacity_bytes + page - 1) / page * page;
-  void* memory = mmap(nullptr, rounded, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
-  if (memory == MAP_FAILED) {
+  const std::size_t slack = page > page_size() ? page : 0;
+  void* mapped = mmap(nullptr, rounded + slack, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (mapped == MAP_FAILED) {
     return unexpected(InitError{"arena: cannot map " + std::to_string(rounded) + " bytes: " + std::strerror(errno)});
   }
-  // MAP_POPULATE is a hint; writing each page makes sure it is backed by real memory now.
-  auto* base = static_cast<std::byte*>(memory);
-  for (std::size_t offset = 0; offset < rounded; offset += page) base[offset] = std::byte{0};
+  auto* base = static_cast<std::byte*>(mapped);
+  if (slack > 0) {
+    const auto address = reinterpret_cast<std::uintptr_t>(mapped);
+    const std::size_t head = ((address + page - 1) & ~(page - 1)) - address;
+    if (head > 0) munmap(base, head);
+    if (slack - head > 0) munmap(base + head + rounded, slack - head);
+    base += head;
+    // Advice only: where THP is off the arena stays on small pages and works the same.
+    (void)madvise(base, rounded, MADV_HUGEPAGE);
+  }
+  // Writing each page backs it with real memory now, so the cycle never faults one in.
+  for (std::size_t offset = 0; offset < rounded; offset += page_size()) base[offset] = std::byte{0};
   return Arena(base, rounded);
 }
 

@@ -11,16 +11,19 @@
 
 #ifndef S2D_MACHINE_LIMITS_ONCE
 #define S2D_MACHINE_LIMITS_ONCE
-#include <hwy/aligned_allocator.h>
 #include <hwy/targets.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <thread>
 #include <vector>
+
+#include "s2d/platform/arena.hpp"
 #endif
 
 HWY_BEFORE_NAMESPACE();
@@ -141,23 +144,30 @@ MachineLimits measure_machine_limits(int threads) {
   });
   // 256 MiB per thread: far beyond any cache, so this is DRAM bandwidth. The better of
   // libc's memcpy and a streaming vector copy: the limit is what the machine can do.
+  // The buffers come from a platform::Arena, as the kernels' maps do, so the limit is
+  // measured on the same (huge) pages they run on.
   constexpr std::size_t kBytes = std::size_t{256} << 20;
   constexpr std::size_t kFloats = kBytes / sizeof(float);
-  std::vector<hwy::AlignedFreeUniquePtr<float[]>> from, to;
+  auto arena = platform::Arena::create(2 * kBytes * static_cast<std::size_t>(threads) + 4096);
+  if (!arena) {
+    std::fprintf(stderr, "bench: %s\n", arena.error().message.c_str());
+    std::exit(1);
+  }
+  std::vector<float*> from, to;
   for (int t = 0; t < threads; ++t) {
-    from.push_back(hwy::AllocateAligned<float>(kFloats));
-    to.push_back(hwy::AllocateAligned<float>(kFloats));
-    std::memset(from.back().get(), 1, kBytes);  // first-touch outside the timing
-    std::memset(to.back().get(), 2, kBytes);
+    from.push_back(arena->allocate_array<float>(kFloats).data());
+    to.push_back(arena->allocate_array<float>(kFloats).data());
+    std::memset(from.back(), 1, kBytes);
+    std::memset(to.back(), 2, kBytes);
   }
   const auto copy_rate = [&](bool streaming) {
     return best_of(3, [&] {
       const double seconds = run_threads(threads, [&](int t) {
         const auto i = static_cast<std::size_t>(t);
         if (streaming) {
-          HWY_DYNAMIC_DISPATCH(StreamCopy)(from[i].get(), to[i].get(), kFloats);
+          HWY_DYNAMIC_DISPATCH(StreamCopy)(from[i], to[i], kFloats);
         } else {
-          std::memcpy(to[i].get(), from[i].get(), kBytes);
+          std::memcpy(to[i], from[i], kBytes);
         }
       });
       return 2.0 * static_cast<double>(kBytes) * threads / seconds * 1e-9;

@@ -20,6 +20,21 @@ TEST(Arena, RoundsCapacityToPages) {
   EXPECT_EQ(arena.used(), 0u);
 }
 
+TEST(Arena, LargeArenasStartOnHugePageBoundaries) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  Arena arena = make_arena(3 * kHuge + 1);
+  EXPECT_EQ(arena.capacity(), 4 * kHuge);
+  auto* first = static_cast<std::byte*>(arena.allocate(1, 1));
+  ASSERT_NE(first, nullptr);
+  EXPECT_EQ(reinterpret_cast<std::uintptr_t>(first) % kHuge, 0u);
+  // The trimmed mapping still holds the whole capacity.
+  auto* rest = static_cast<std::byte*>(arena.allocate(arena.remaining(), 1));
+  ASSERT_NE(rest, nullptr);
+  rest[0] = std::byte{1};
+  rest[arena.capacity() - 2] = std::byte{2};
+  EXPECT_EQ(arena.remaining(), 0u);
+}
+
 TEST(Arena, ZeroCapacityIsAnInitError) {
   const auto arena = Arena::create(0);
   ASSERT_FALSE(arena.has_value());

@@ -17,7 +17,8 @@ namespace s2d::platform {
 class Arena {
  public:
   // Maps `capacity_bytes` of anonymous memory and touches every page, so no page fault
-  // happens later on the cycle path.
+  // happens later on the cycle path. From 2 MiB on, the capacity is rounded to 2 MiB, the
+  // base is 2 MiB-aligned and the memory is advised to transparent huge pages.
   [[nodiscard]] static Expected<Arena, InitError> create(std::size_t capacity_bytes);
 
   Arena(Arena&& other) noexcept;
