@@ -21,8 +21,8 @@ std::size_t page_size() noexcept {
 Expected<Arena, InitError> Arena::create(std::size_t capacity_bytes) {
   if (capacity_bytes == 0) return unexpected(InitError{"arena: capacity must be greater than zero"});
   // Large arenas are placed on 2 MiB boundaries and offered to transparent huge pages: the
-  // kernels stream maps of tens of MB, and with 4 KiB pages every 4 KiB of every stream is a
-  // TLB miss and a stop for the hardware prefetchers, which do not cross a page.
+  // kernels stream several maps of tens of MB at once, far beyond what the TLB covers in
+  // 4 KiB pages, so every 4 KiB of every stream was a TLB miss and a page walk.
   const std::size_t page = capacity_bytes >= kHugePage ? kHugePage : page_size();
   const std::size_t rounded = (capacity_bytes + page - 1) / page * page;
   const std::size_t slack = page > page_size() ? page : 0;
