@@ -1,6 +1,8 @@
 #include "s2d/sim_harness/dataset_recorder.hpp"
 
+#include <algorithm>
 #include <limits>
+#include <span>
 
 #include <nlohmann/json.hpp>
 
@@ -21,9 +23,11 @@ DatasetClass dataset_class(ActorClass cls) noexcept {
   return DatasetClass::kVehicle;
 }
 
-// Track ids stay; static obstacles (kStaticIdBase + index) and the ground are -1.
-std::int32_t dataset_label(std::int32_t label) noexcept {
-  return label >= 0 && label < kStaticIdBase ? label : -1;
+// Track ids stay, parked vehicles' too (they are boxes, `parked_ids` ascending); other
+// static obstacles (kStaticIdBase + index) and the ground are -1.
+std::int32_t dataset_label(std::int32_t label, std::span<const std::int32_t> parked_ids) noexcept {
+  if (label >= 0 && label < kStaticIdBase) return label;
+  return std::binary_search(parked_ids.begin(), parked_ids.end(), label) ? label : -1;
 }
 
 }  // namespace
@@ -51,10 +55,12 @@ platform::Expected<void, platform::InitError> DatasetRecorder::record(const Fram
   if (!ego_sweep) return platform::unexpected(platform::InitError{"dataset: the ego was not swept in this frame"});
 
   boxes_.clear();
+  parked_ids_.clear();
   box_of_object_.assign(f.objects.size(), kNoBox);
   for (std::size_t j = 0; j < f.objects.size(); ++j) {
     const ObjectState& o = f.objects[j];
     if (o.agent && o.agent_index == ego) continue;
+    if (o.parked) parked_ids_.push_back(static_cast<std::int32_t>(o.track_id));
     box_of_object_[j] = boxes_.size();
     boxes_.push_back({static_cast<std::int32_t>(o.track_id), dataset_class(o.cls), o.box, o.velocity});
   }
@@ -69,7 +75,7 @@ platform::Expected<void, platform::InitError> DatasetRecorder::record(const Fram
     const AgentSweep& s = *order[i];
     const Agent& a = w.agent(s.agent);
     labels_[i].resize(s.labels.size());
-    for (std::size_t p = 0; p < s.labels.size(); ++p) labels_[i][p] = dataset_label(s.labels[p]);
+    for (std::size_t p = 0; p < s.labels.size(); ++p) labels_[i][p] = dataset_label(s.labels[p], parked_ids_);
     visibility_[i].assign(boxes_.size(), 0);
     for (std::size_t j = 0; j < f.objects.size(); ++j)
       if (box_of_object_[j] != kNoBox) visibility_[i][box_of_object_[j]] = s.object_hits[j];

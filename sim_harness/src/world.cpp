@@ -425,7 +425,7 @@ void World::add_obstacle(ObstacleKind kind, const Box3& box) {
 
 void World::park(ObstacleKind kind, const Box3& box, const Box3& clear) {
   std::erase_if(obstacles_, [&](const StaticObstacle& o) {
-    return (o.kind == ObstacleKind::kParkedCar || o.kind == ObstacleKind::kParkedTruck) && footprints_overlap(o.box, clear);
+    return o.parked_vehicle() && footprints_overlap(o.box, clear);
   });
   for (std::size_t k = 0; k < obstacles_.size(); ++k) obstacles_[k].id = static_cast<int>(k);
   add_obstacle(kind, box);
@@ -973,11 +973,24 @@ void World::sense_now() {
 }
 
 void World::sense() {
+  // The frame's objects are the road users and then the parked vehicles; the LiDAR targets
+  // start with the same objects in the same order, so the first hit counts are theirs.
+  frame_.objects = objects_;
+  for (std::size_t k = 0; k < obstacles_.size(); ++k) {
+    if (!obstacles_[k].parked_vehicle()) continue;
+    ObjectState o;
+    o.track_id = static_cast<std::uint32_t>(kStaticIdBase) + static_cast<std::uint32_t>(k);
+    o.cls = ActorClass::kVehicle;
+    o.box = obstacles_[k].box;
+    o.parked = true;
+    frame_.objects.push_back(o);
+  }
   targets_.clear();
-  for (const ObjectState& o : objects_) {
+  for (const ObjectState& o : frame_.objects) {
     targets_.push_back({o.box, static_cast<std::int32_t>(o.track_id), material_of(o.cls)});
   }
   for (std::size_t k = 0; k < obstacles_.size(); ++k) {
+    if (obstacles_[k].parked_vehicle()) continue;
     targets_.push_back({obstacles_[k].box, kStaticIdBase + static_cast<std::int32_t>(k), obstacle_material(obstacles_[k].kind)});
   }
   if (targets_.size() > lidar_->max_targets()) {
@@ -988,7 +1001,6 @@ void World::sense() {
 
   frame_.frame = frame();
   frame_.time_s = time_s_;
-  frame_.objects = objects_;
   std::size_t used = 0;
   const bool has_ego = ego_ >= 0 && agents_[idx(ego_)].active;
   const Vec2 ego_at = has_ego ? agents_[idx(ego_)].sensor_pose().position() : Vec2{};
@@ -1012,7 +1024,7 @@ void World::sense() {
     s.stats = stats ? *stats : SweepStats{};
     s.points.resize(s.stats.points);
     if (config_.sensing.keep_labels) s.labels.resize(s.stats.points);
-    s.object_hits.assign(hits_scratch_.begin(), hits_scratch_.begin() + static_cast<std::ptrdiff_t>(objects_.size()));
+    s.object_hits.assign(hits_scratch_.begin(), hits_scratch_.begin() + static_cast<std::ptrdiff_t>(frame_.objects.size()));
     ++counters_.sweeps;
   }
   frame_.sweeps.resize(used);

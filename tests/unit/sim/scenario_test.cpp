@@ -1,6 +1,7 @@
 // Scenarios, the route suite, occlusion counting and dataset recording.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <set>
@@ -95,12 +96,14 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
   ego_body.agent_index = sc->ego;
   ego_body.box.pose = {track.point_at(s0).x, track.point_at(s0).y, 0.0};
   f.objects.push_back(ego_body);                // 5: the ego itself never counts
+  add(at(12.0, 3.0), ActorClass::kVehicle);     // 6: a parked car is not a road user
+  f.objects.back().parked = true;
   AgentSweep ego;
   ego.agent = sc->ego;
-  ego.object_hits = {40, 4, 0, 0, 0, 0};
+  ego.object_hits = {40, 4, 0, 0, 0, 0, 0};
   AgentSweep supporter;
   supporter.agent = sc->ego + 1;
-  supporter.object_hits = {60, 20, 19, 50, 50, 30};
+  supporter.object_hits = {60, 20, 19, 50, 50, 30, 80};
   f.sweeps = {ego, supporter};
 
   OcclusionStats stats;
@@ -118,6 +121,45 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
   count_occlusion(f, sc->ego, track, OcclusionRule{}, none);
   EXPECT_EQ(none.frames, 0u);
   EXPECT_EQ(none.samples, 0u);
+}
+
+// Parked cars and trucks are ground truth (vehicles at rest), and the LiDAR counts line up
+// with them: the frame's objects and every sweep's object_hits share one order, and each
+// count is the number of that sweep's points labelled with the object's id.
+TEST(Sensing, ParkedVehiclesAreVehicleObjectsWithTheirOwnHits) {
+  WorldConfig config;
+  config.sensing.every_n_frames = 1;
+  auto sc = build_scenario(sil_town(), scenario_route(*sil_town(), ScenarioKind::kPedestrianBlindSpot, 1), config,
+                           TrafficDensity{});
+  ASSERT_TRUE(sc.has_value()) << sc.error().message;
+  World& w = sc->world;
+  for (int i = 0; i < 5 && !w.sensed_last_step(); ++i) w.step();
+  ASSERT_TRUE(w.sensed_last_step());
+  const SensedFrame& f = w.last_frame();
+  const auto parked = static_cast<std::size_t>(
+      std::count_if(w.obstacles().begin(), w.obstacles().end(), [](const StaticObstacle& o) { return o.parked_vehicle(); }));
+  ASSERT_GT(parked, 0u) << "the blind-spot scenario parks a truck";
+  std::size_t listed = 0, seen = 0;
+  for (std::size_t j = 0; j < f.objects.size(); ++j) {
+    const ObjectState& o = f.objects[j];
+    if (!o.parked) continue;
+    ++listed;
+    const std::size_t k = o.track_id - static_cast<std::uint32_t>(kStaticIdBase);
+    ASSERT_LT(k, w.obstacles().size());
+    EXPECT_TRUE(w.obstacles()[k].parked_vehicle());
+    EXPECT_EQ(o.box, w.obstacles()[k].box);
+    EXPECT_EQ(o.cls, ActorClass::kVehicle);
+    EXPECT_EQ(o.velocity.x, 0.0);
+    EXPECT_EQ(o.velocity.y, 0.0);
+    for (const AgentSweep& s : f.sweeps) {
+      ASSERT_EQ(s.object_hits.size(), f.objects.size());
+      const auto labelled = std::count(s.labels.begin(), s.labels.end(), static_cast<std::int32_t>(o.track_id));
+      EXPECT_EQ(static_cast<std::uint32_t>(labelled), s.object_hits[j]) << "obstacle " << k << ", agent " << s.agent;
+      if (s.object_hits[j] > 0) ++seen;
+    }
+  }
+  EXPECT_EQ(listed, parked);
+  EXPECT_GT(seen, 0u) << "some agent sees a parked vehicle";
 }
 
 TEST(Suite, ARunIsDeterministicAndReportsItsScores) {

@@ -127,6 +127,10 @@ struct ObjectState {
   bool event = false;   // a scenario's event actor
   int actor = -1;       // index into World::actors(), or -1 for an agent
   int agent_index = -1; // index into World::agents(), or -1 for an actor
+  // A parked car or truck: a static obstacle to the world, but a vehicle to perception,
+  // which cannot tell it from one waiting at a kerb (datasets label parked cars, as KITTI and
+  // OPV2V do). track_id is kStaticIdBase + its obstacle index, velocity zero.
+  bool parked = false;
 };
 
 }  // namespace s2d::sim

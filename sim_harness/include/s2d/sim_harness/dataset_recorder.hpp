@@ -33,6 +33,7 @@ class DatasetRecorder {
   std::vector<std::size_t> box_of_object_;  // SIZE_MAX for the ego
   std::vector<DatasetAgent> agents_;
   std::vector<std::vector<std::int32_t>> labels_;
+  std::vector<std::int32_t> parked_ids_;  // ascending: the frame lists them by obstacle index
   std::vector<std::vector<std::uint32_t>> visibility_;
 };
 

@@ -57,6 +57,9 @@ struct StaticObstacle {
   int id = -1;
   ObstacleKind kind = ObstacleKind::kBuilding;
   Box3 box;
+  [[nodiscard]] bool parked_vehicle() const noexcept {
+    return kind == ObstacleKind::kParkedCar || kind == ObstacleKind::kParkedTruck;
+  }
   friend bool operator==(const StaticObstacle&, const StaticObstacle&) = default;
 };
 
