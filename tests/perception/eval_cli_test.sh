@@ -60,8 +60,8 @@ assert abs(w["log2_bytes"] - math.log2(w["bytes_per_frame"])) < 1e-9
 assert r["late"]["mean_delay_frames"] == 3.0, r["late"]["mean_delay_frames"]
 assert r["full"]["messages"] > 0 and r["full"]["late_messages"] == 0 and r["full"]["rejected_messages"] == 0
 # The committed detector is a detector (random weights score 0 here): a floor well under what
-# it measures (vehicle AP@0.3 0.50 on the vehicles the ego sees well, pedestrian AP@0.5 0.63).
-assert r["none"]["ego_visible_20"]["ap"]["vehicle"]["0.3"] >= 0.3, r["none"]["ego_visible_20"]["ap"]["vehicle"]
+# it measures (vehicle AP@0.5 0.76 on the vehicles the ego sees well, pedestrian AP@0.5 0.57).
+assert r["none"]["ego_visible_20"]["ap"]["vehicle"]["0.5"] >= 0.5, r["none"]["ego_visible_20"]["ap"]["vehicle"]
 assert r["none"]["ap"]["pedestrian"]["0.5"] >= 0.4, r["none"]["ap"]["pedestrian"]
 stale, none6 = (json.load(open(os.path.join(work, n + ".json"))) for n in ("stale", "none6"))
 assert stale["rejected_messages"] > 0 and stale["ap"] == none6["ap"], (stale["rejected_messages"], stale["ap"])
