@@ -115,8 +115,8 @@ struct AgentSweep {
 struct SensedFrame {
   std::uint64_t frame = 0;  // 0.1 s frames since the start
   double time_s = 0.0;
-  std::vector<ObjectState> objects;
-  std::vector<AgentSweep> sweeps;  // only the agents swept this frame
+  std::vector<ObjectState> objects;  // World::objects(), then the parked vehicles (ObjectState::parked)
+  std::vector<AgentSweep> sweeps;    // only the agents swept this frame
 
   [[nodiscard]] const AgentSweep* sweep_of(int agent) const noexcept;
 };
