@@ -130,7 +130,7 @@ void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track,
   for (std::size_t j = 0; j < frame.objects.size(); ++j) {
     const ObjectState& o = frame.objects[j];
     if (o.agent && o.agent_index == ego) continue;
-    if (o.parked) continue;  // the share is of road users; parked vehicles never move out
+    if (o.parked) continue;  // the share is of road users (actors), as the SIL issue defines it
     if (!near_route_ahead(track, o.box.pose.position(), rule)) continue;
     const auto cls = static_cast<std::size_t>(o.cls);
     ++stats.samples;
