@@ -35,7 +35,7 @@ Expected<Arena, InitError> Arena::create(std::size_t capacity_bytes) {
     const auto address = reinterpret_cast<std::uintptr_t>(mapped);
     const std::size_t head = ((address + page - 1) & ~(page - 1)) - address;
     if (head > 0) munmap(base, head);
-    if (slack - head > 0) munmap(base + head + rounded, slack - head);
+    munmap(base + head + rounded, slack - head);  // head < page = slack: a tail is always left
     base += head;
     // Advice only: where THP is off the arena stays on small pages and works the same.
     (void)madvise(base, rounded, MADV_HUGEPAGE);

@@ -388,7 +388,8 @@ class Evaluator {
     return {};
   }
 
-  // Ground truth in the ego's true sensor frame, split by who sees it, then into both tallies.
+  // Ground truth in the ego's true sensor frame, split by who sees it, then into the three
+  // tallies.
   void score(const SensedFrame& f, const FrameView& view, const AgentSweep& ego) {
     const rp::PerceptionProfile& p = model_->profile();
     const OcclusionRule occlusion;  // the harness's definition: ego < 5 points, a supporter >= 20
@@ -418,8 +419,7 @@ class Evaluator {
       const std::uint32_t own = ego.object_hits[j];
       (hits >= 1 ? seen : unseen).push_back(box);
       (own >= kEgoVisiblePoints ? ego_seen : ego_unseen).push_back(box);
-      const bool occluded = own < occlusion.ego_max_points && others >= occlusion.supporter_min_points;
-      (occluded ? hidden : not_hidden).push_back(box);
+      (occlusion.occluded(own, others) ? hidden : not_hidden).push_back(box);
     }
     all_.add_frame(detections_, seen, unseen);
     ego_visible_.add_frame(detections_, ego_seen, ego_unseen);

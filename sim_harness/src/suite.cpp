@@ -135,12 +135,12 @@ void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track,
     const auto cls = static_cast<std::size_t>(o.cls);
     ++stats.samples;
     ++stats.samples_by_class[cls];
-    if (mine->object_hits[j] >= rule.ego_max_points) continue;
+    if (!rule.ego_blind(mine->object_hits[j])) continue;
     ++stats.ego_blind;
     std::uint32_t best = 0;
     for (const AgentSweep& s : frame.sweeps)
       if (s.agent != ego) best = std::max(best, s.object_hits[j]);
-    if (best >= rule.supporter_min_points) {
+    if (rule.supporter_sees(best)) {
       ++stats.covered;
       ++stats.covered_by_class[cls];
     }

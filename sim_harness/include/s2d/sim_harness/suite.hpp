@@ -44,6 +44,15 @@ struct OcclusionRule {
   double lateral_m = 8.0;
   std::uint32_t ego_max_points = 5;        // the ego sees it with fewer than this
   std::uint32_t supporter_min_points = 20; // some supporter sees it with at least this
+
+  [[nodiscard]] bool ego_blind(std::uint32_t ego_points) const noexcept { return ego_points < ego_max_points; }
+  [[nodiscard]] bool supporter_sees(std::uint32_t best_other_points) const noexcept {
+    return best_other_points >= supporter_min_points;
+  }
+  // Hidden from the ego, and seen by another agent: what only collaboration can find.
+  [[nodiscard]] bool occluded(std::uint32_t ego_points, std::uint32_t best_other_points) const noexcept {
+    return ego_blind(ego_points) && supporter_sees(best_other_points);
+  }
 };
 
 struct OcclusionStats {
