@@ -25,11 +25,12 @@
 // optimism that favours where2comm only under latency.
 //
 // Ground truth: every road user but the ego, and every parked vehicle (SensedFrame::objects),
-// whose box centre lies in the ego's grid, in the ego's true sensor frame. A box that no agent of the frame hits with a LiDAR point is
-// ignored (no policy could detect it); the second tally counts only boxes the ego itself hits
-// with at least 20 points (the check that the ego-only detector is a real one); the
-// third only boxes hidden from the ego that another agent sees well (suite.hpp's
-// OcclusionRule), so it shows what collaboration adds.
+// whose box centre lies in the ego's grid, in the ego's true sensor frame. A box that no
+// agent of the frame hits with a LiDAR point is ignored (no policy could detect it); the
+// second tally counts only boxes the ego itself hits with at least 20 points (the issue's
+// check that the ego-only detector is a real one); the third only boxes hidden from the ego
+// that another agent sees well (suite.hpp's OcclusionRule), so it shows what collaboration
+// adds.
 
 #include <cstdint>
 #include <functional>
