@@ -53,7 +53,7 @@ Expected<PackedAttention, InitError> pack_attention(int channels, int heads, std
     return unexpected(InitError{"attention: projections must be in_proj [3C][C] (+[3C]) and out_proj [C][C] (+[C])"});
   }
   PackedAttention p = *plain;
-  p.projections = true;
+  p.projections = AttentionProjections::kAll;
   const auto bias_part = [&](std::size_t first, std::size_t n) {
     return in_proj_bias.empty() ? std::span<const float>() : in_proj_bias.subspan(first, n);
   };
@@ -66,6 +66,22 @@ Expected<PackedAttention, InitError> pack_attention(int channels, int heads, std
   p.query = *q;
   p.key_value = *kv;
   p.out = *o;
+  return p;
+}
+
+Expected<PackedAttention, InitError> pack_query_attention(int channels, int heads, std::span<const float> query_weight,
+                                                          std::span<const float> query_bias, platform::Arena& arena) {
+  auto plain = plain_attention(channels, heads);
+  if (!plain) return unexpected(plain.error());
+  const auto c = static_cast<std::size_t>(channels);
+  if (query_weight.size() != c * c || (!query_bias.empty() && query_bias.size() != c)) {
+    return unexpected(InitError{"attention: the query projection must be [C][C] (+[C])"});
+  }
+  auto q = pack_1x1(channels, channels, query_weight, query_bias, arena);
+  if (!q) return unexpected(q.error());
+  PackedAttention p = *plain;
+  p.projections = AttentionProjections::kQuery;
+  p.query = *q;
   return p;
 }
 
@@ -92,6 +108,25 @@ void conv_row(const KernelTable& k, const PackedConv& plan, ConstHwc in, Hwc out
   k.conv(a);
 }
 
+// Keys and values are the agents' own rows; only the query row is computed into scratch.
+void fuse_with_query_projection(const KernelTable& kernels, const FuseAttentionArgs& args, AttentionCoreArgs& core) {
+  const std::int64_t w = args.output.shape(1);
+  const Hwc q_row = channels_last(args.scratch.data(), 1, w, args.plan->channels);
+  for (int y = args.row_begin; y < args.row_end; ++y) {
+    conv_row(kernels, args.plan->query, row_of(args.features[0], y), q_row);
+    for (int j = 0; j < args.agents; ++j) {
+      const auto uj = static_cast<std::size_t>(j);
+      core.keys[uj] = core.values[uj] = row_of(args.features[uj], y);
+      core.confidence[uj] = args.confidence[uj].empty() ? ConstHwc() : row_of(args.confidence[uj], y);
+    }
+    core.query = q_row;
+    core.output = row_of(args.output, y);
+    core.row_begin = 0;
+    core.row_end = 1;
+    kernels.attention(core);
+  }
+}
+
 }  // namespace
 
 void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) noexcept {
@@ -99,7 +134,7 @@ void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) n
   AttentionCoreArgs core;
   core.agents = args.agents;
   core.heads = plan.heads;
-  if (!plan.projections) {
+  if (plan.projections == AttentionProjections::kNone) {
     core.query = args.features[0];
     for (int j = 0; j < args.agents; ++j) {
       const auto uj = static_cast<std::size_t>(j);
@@ -110,6 +145,10 @@ void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) n
     core.row_begin = args.row_begin;
     core.row_end = args.row_end;
     kernels.attention(core);
+    return;
+  }
+  if (plan.projections == AttentionProjections::kQuery) {
+    fuse_with_query_projection(kernels, args, core);
     return;
   }
   const std::int64_t w = args.output.shape(1);

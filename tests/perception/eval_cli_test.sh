@@ -4,7 +4,8 @@
 # each policy sends is what it should (nothing, everything, a budget-capped share); the same
 # seed gives byte-identical JSON; a fixed latency delays supporters by that many frames, and
 # one beyond the messages' lifespan leaves the ego on its own; the
-# detection dump reads back; and the trained ego detector finds the vehicles it sees well.
+# detection dump reads back; the trained ego detector finds the vehicles it sees well; and
+# the trained attention fusion finds what only supporters see.
 #   eval_cli_test.sh BIN_DIR SOURCE_DIR
 set -u
 s2d="$1/s2d"
@@ -35,6 +36,8 @@ expect 0 - "$s2d" eval perception --policy full --frames 6 --seed 3 --scenario b
 # left is the ego's own perception, frame for frame.
 expect 0 - "$s2d" eval perception --policy full --frames 6 --seed 3 --scenario bicycle_overtaking --latency-ms 800 --json "$work/stale.json"
 expect 0 - "$s2d" eval perception --policy none --frames 6 --seed 3 --scenario bicycle_overtaking --json "$work/none6.json"
+expect 0 - "$s2d" eval perception --policy full --frames 12 --seed 3 --scenario bicycle_overtaking --latency-ms 0 \
+  --json "$work/ideal.json"
 
 "$py" - "$work" <<'PY' || fail "eval JSON"
 import json, math, os, sys
@@ -63,6 +66,13 @@ assert r["full"]["messages"] > 0 and r["full"]["late_messages"] == 0 and r["full
 # it measures (vehicle AP@0.5 0.76 on the vehicles the ego sees well, pedestrian AP@0.5 0.57).
 assert r["none"]["ego_visible_20"]["ap"]["vehicle"]["0.5"] >= 0.5, r["none"]["ego_visible_20"]["ap"]["vehicle"]
 assert r["none"]["ap"]["pedestrian"]["0.5"] >= 0.4, r["none"]["ap"]["pedestrian"]
+# The committed attention fusion uses what supporters see: with ideal communication it finds
+# boxes hidden from the ego (the ego alone: none) and lifts the composite AP, floors well under
+# what it measures (hidden 0.38, composite 0.31 -> 0.67 on these 12 frames).
+ideal = json.load(open(os.path.join(work, "ideal.json")))
+assert (r["none"]["occluded"]["composite_ap"] or 0.0) <= 0.05, r["none"]["occluded"]
+assert ideal["occluded"]["composite_ap"] >= 0.15, ideal["occluded"]
+assert ideal["composite_ap"] >= r["none"]["composite_ap"] + 0.1, (ideal["composite_ap"], r["none"]["composite_ap"])
 stale, none6 = (json.load(open(os.path.join(work, n + ".json"))) for n in ("stale", "none6"))
 assert stale["rejected_messages"] > 0 and stale["ap"] == none6["ap"], (stale["rejected_messages"], stale["ap"])
 PY

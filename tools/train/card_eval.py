@@ -22,7 +22,15 @@ def row(j):
     cells = f"{100 * j['cells_share']:.1f} %"
     ego = j["ego_visible_20"]["ap"]["vehicle"]["0.5"]
     hidden = j["occluded"]["composite_ap"]
-    return (f"| {j['policy']} | {scope} (seed {j['config']['seed']}) | {j['frames']} | {fmt(j['composite_ap'])} | "
+    fixed = j["config"]["latency_ms"]  # a number of ms, or the name of the channel model
+    if j["policy"] == "none":
+        latency = "-"
+    elif isinstance(fixed, (int, float)):
+        latency = f"{fixed:g} ms"
+    else:
+        latency = f"{fixed}, mean {j['mean_latency_ms']:.0f} ms"
+    return (f"| {j['policy']} | {scope} (seed {j['config']['seed']}) | {j['frames']} | {latency} | "
+            f"{fmt(j['composite_ap'])} | "
             + " | ".join(fmt(ap[c]["0.5"]) for c in ("vehicle", "bicycle", "pedestrian"))
             + f" | {fmt(ego)} | {fmt(hidden)} | {j['bytes_per_frame']:.0f} | {cells} |")
 
@@ -32,14 +40,15 @@ def main():
         raise SystemExit(__doc__)
     card_dir, runs = sys.argv[1], [json.load(open(p, encoding="utf-8")) for p in sys.argv[2:]]
     lines = ["", "## Evaluation (`s2d eval perception`, held-out routes)", "",
-             "| policy | routes | frames | composite AP | vehicle AP@0.5 | bicycle AP@0.5 | pedestrian AP@0.5 | "
+             "| policy | routes | frames | latency | composite AP | vehicle AP@0.5 | bicycle AP@0.5 | pedestrian AP@0.5 | "
              "vehicle AP@0.5, ego sees >= 20 points | composite AP, hidden from the ego | bytes/frame | cells sent |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines += [row(j) for j in runs]
     lines += ["", "Ground truth: boxes in the ego's grid that some agent's LiDAR hits (hidden: those the ego hits with "
               "< 5 points and another agent with >= 20); composite AP = 0.3 AP@0.3 + "
               "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "
-              "\"Perception evaluation\").", ""]
+              "\"Perception evaluation\"). Latency: the DSRC channel model's (its mean over the run's messages) "
+              "or fixed by `--latency-ms`; 0 ms with `full` is ideal communication.", ""]
     with open(os.path.join(card_dir, "model_card.md"), "a", encoding="utf-8") as f:
         f.write("\n".join(lines))
     path = os.path.join(card_dir, "model_card.json")

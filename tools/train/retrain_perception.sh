@@ -4,17 +4,25 @@
 #   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
 #   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame;
-#   3. the fusion layer on the frozen detector, every 6th frame, latency 0-600 ms and pose noise;
+#   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
+#      frozen detector, every 6th frame, latency 0-600 ms and pose noise;
 #   4. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# About 60 minutes on 2 cores (the detector ~45, the fusion ~15); both stages checkpoint every
-# epoch, and running this again continues where it stopped (datasets already written are kept).
+# About 60 minutes on 2 cores (datasets ~1.5, the detector ~40, the fusion ~6, the evaluation
+# ~11; measured 2026-12-20 except the detector, timed one epoch of twelve); both stages
+# checkpoint every epoch, and running this again continues where it stopped (datasets and
+# stages already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 s2d=${S2D:-$src/build/release/tools/s2d}
 work=${1:-$src/build/train}
 py=/usr/bin/python3  # Debian's PyTorch; the python3 on PATH may lack it
+# jemalloc, never returning what it frees: under its default decay every step's fresh
+# full-resolution maps cost first-touch page faults (half the CPU time in the kernel, a
+# fusion step 7x slower here).
+jemalloc=/usr/lib/x86_64-linux-gnu/libjemalloc.so.2
+[ -f "$jemalloc" ] && py="env LD_PRELOAD=$jemalloc MALLOC_CONF=dirty_decay_ms:-1,muzzy_decay_ms:-1 $py"
 train="$py $src/tools/train/train_perception.py"
 [ -x "$s2d" ] || { echo "no $s2d: build first (tools/dev.sh build)" >&2; exit 2; }
 mkdir -p "$work"
@@ -34,22 +42,28 @@ fi
 fusion="$work/fusion"
 if [ ! -f "$fusion/perception_default.safetensors" ]; then
   $train --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
-    --every 6 --out "$fusion" --epochs 4 --seed 1 --note "fusion on the frozen detector" $(resume "$fusion")
+    --every 6 --out "$fusion" --epochs 4 --seed 1 \
+    --note "fusion (query projection, feed-forward layer) on the frozen detector" $(resume "$fusion")
 fi
 models="$src/runtime/models"
 cp "$fusion/perception_default.safetensors" "$fusion/model_card.json" "$fusion/model_card.md" "$models/"
-# What the weights reach, into their card: every policy on held-out routes (seed 3).
+# What the weights reach, into their card: every policy on held-out routes (seed 3), under
+# the channel model's latency and, for the policies that send, with ideal communication
+# (no latency: --latency-ms 0).
 runs=()
-for policy in none max where2comm full; do
-  "$s2d" eval perception --policy "$policy" --frames 300 --seed 3 --weights "$models/perception_default.safetensors" \
-    --json "$work/eval_$policy.json"
-  runs+=("$work/eval_$policy.json")
-done
+evaluate() {  # NAME FRAMES ARGS...
+  local name=$1 frames=$2
+  shift 2
+  "$s2d" eval perception --frames "$frames" --seed 3 --weights "$models/perception_default.safetensors" "$@" \
+    --json "$work/eval_$name.json"
+  runs+=("$work/eval_$name.json")
+}
+for policy in none max where2comm full; do evaluate "$policy" 300 --policy "$policy"; done
+for policy in max where2comm full; do evaluate "${policy}_ideal" 300 --policy "$policy" --latency-ms 0; done
 for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do  # the occlusion scenarios
-  for policy in none where2comm full; do
-    "$s2d" eval perception --policy "$policy" --frames 150 --seed 3 --scenario "$scenario" \
-      --weights "$models/perception_default.safetensors" --json "$work/eval_${scenario}_$policy.json"
-    runs+=("$work/eval_${scenario}_$policy.json")
+  for policy in none where2comm full; do evaluate "${scenario}_$policy" 150 --policy "$policy" --scenario "$scenario"; done
+  for policy in where2comm full; do
+    evaluate "${scenario}_${policy}_ideal" 150 --policy "$policy" --scenario "$scenario" --latency-ms 0
   done
 done
 $py "$src/tools/train/card_eval.py" "$models" "${runs[@]}"

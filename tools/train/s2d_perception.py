@@ -39,12 +39,20 @@ BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
 _DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
                 cell=0.25, sensor_height=1.8, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
                 feature_channels=32, down_channels=64, down_blocks=1, head_channels=32, attention_heads=1,
-                attention_projections=False, ffn_channels=64, max_candidates=256, max_detections=128, min_score=0.1, nms_iou=0.1)
+                attention_projections="query", attention_confidence=False, ffn_channels=64, max_candidates=256,
+                max_detections=128, min_score=0.1, nms_iou=0.1)
 PROFILES = {
     "default": _DEFAULT,
     "paper": dict(_DEFAULT, name="paper", cell=0.125, max_pillars=40000, pillar_channels=64, feature_channels=64,
-                  down_channels=128, head_channels=64, attention_projections=True, ffn_channels=128),
+                  down_channels=128, head_channels=64, attention_projections="all", attention_confidence=True,
+                  ffn_channels=128),
 }
+
+
+# attention_projections: "none" (q = k = v = the features), "query" (q = Wq f_0 + bq, k = v =
+# the features) or "all" (nn.MultiheadAttention's); the signature's code for each, as
+# runtime/src/perception/profile.cpp writes it.
+PROJECTION_CODES = {"none": "0", "query": "q", "all": "1"}
 
 
 def profile_signature(profile):
@@ -54,7 +62,8 @@ def profile_signature(profile):
     return (f"grid {g(p['x_min'])} {g(p['x_max'])} {g(p['y_min'])} {g(p['y_max'])} {g(p['z_min'])} {g(p['z_max'])} "
             f"{g(p['cell'])} P {p['pillar_channels']} D {p['feature_channels']} B {p['down_channels']} "
             f"blocks {p['down_blocks']} Hc {p['head_channels']} heads {p['attention_heads']} "
-            f"proj {int(p['attention_projections'])} F {p['ffn_channels']} h {g(p['sensor_height'])}")
+            f"proj {PROJECTION_CODES[p['attention_projections']]} conf {int(p['attention_confidence'])} "
+            f"F {p['ffn_channels']} h {g(p['sensor_height'])}")
 
 
 def grid_shape(profile):
@@ -205,10 +214,22 @@ class Fusion(nn.Module):
         super().__init__()
         d = pr["feature_channels"]
         self.heads = pr["attention_heads"]
-        if pr["attention_projections"]:
-            self.attention = _Projections(d)
-        else:
-            self.attention = None  # Where2Comm's AttentionFusion: q = k = v = the features
+        mode = pr["attention_projections"]
+        if mode not in PROJECTION_CODES:
+            raise ValueError(f"attention_projections {mode!r} is not one of {sorted(PROJECTION_CODES)}")
+        # Where2Comm's AttentionFusion has none: q = k = v = the features.
+        self.attention = _Projections(d) if mode == "all" else None
+        self.query = None
+        if mode == "query":
+            # Zero: the attention starts uniform over the agents (times their confidence), so
+            # the supporters get gradient from the first step; q = f_0 would start saturated
+            # on the ego's own vector (docs/architecture.md, "Perception").
+            self.query = nn.Conv2d(d, d, 1)
+            nn.init.zeros_(self.query.weight)
+            nn.init.zeros_(self.query.bias)
+        # Eq. 9's confidence weights (profile.hpp's attention_confidence says why the default
+        # profile has none).
+        self.confidence_weights = pr["attention_confidence"]
         self.ffn1 = nn.Conv2d(d, pr["ffn_channels"], 1)
         self.ffn2 = nn.Conv2d(pr["ffn_channels"], d, 1)
 
@@ -224,11 +245,12 @@ class Fusion(nn.Module):
             k = F.linear(x, wk, bk).view(a, h * w, self.heads, hd)
             v = F.linear(x, wv, bv).view(a, h * w, self.heads, hd)
         else:
-            q = x[0].view(h * w, self.heads, hd)
+            q = x[0] if self.query is None else F.linear(x[0], self.query.weight.view(d, d), self.query.bias)
+            q = q.view(h * w, self.heads, hd)
             k = v = x.view(a, h * w, self.heads, hd)
         scores = torch.einsum("chd,achd->cha", q, k) / math.sqrt(hd)
         weights = torch.softmax(scores, dim=-1)
-        if conf is not None:
+        if conf is not None and self.confidence_weights:
             weights = weights * conf.reshape(a, h * w).t().unsqueeze(1)
         out = torch.einsum("cha,achd->chd", weights, v).reshape(h * w, d)
         if self.attention is not None:

@@ -594,6 +594,7 @@ def train_detector(args, profile):
             record["val"] = run_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
         history.append(record)
         epochs.set_postfix(loss=f"{record['train']['loss']:.3f}")
+        tqdm.write(json.dumps(record))
         save_checkpoint(checkpoint, {"stage": "detector", "profile": profile["name"], "model": model.state_dict(),
                                      "optimiser": optimiser.state_dict(), "epoch": epoch + 1, "history": history})
     model.eval()

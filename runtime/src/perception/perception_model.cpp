@@ -185,10 +185,20 @@ struct PerceptionModel::Layers {
     } else {
       return unexpected(ffn2.error());
     }
-    if (!p.attention_projections) {
+    if (p.attention_projections == kernels::AttentionProjections::kNone) {
       auto plain = kernels::plain_attention(D, p.attention_heads);
       if (!plain) return unexpected(plain.error());
       m.attention_ = *plain;
+      return {};
+    }
+    if (p.attention_projections == kernels::AttentionProjections::kQuery) {
+      auto wq = w.get<4>("fusion.query.weight", {D, D, 1, 1});
+      auto bq = w.get<1>("fusion.query.bias", {D});
+      if (!wq) return unexpected(wq.error());
+      if (!bq) return unexpected(bq.error());
+      auto attention = kernels::pack_query_attention(D, p.attention_heads, *wq, *bq, arena);
+      if (!attention) return unexpected(in_file(w.file(), attention.error()));
+      m.attention_ = *attention;
       return {};
     }
     auto in_w = w.get<2>("fusion.attention.in_proj_weight", {3 * D, D});
@@ -251,7 +261,11 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p) {
   specs.push_back({"decoder.heatmap.bias", {C}});
   specs.push_back({"decoder.regression.weight", {kBoxChannels * C, Hc, 1, 1}});
   specs.push_back({"decoder.regression.bias", {kBoxChannels * C}});
-  if (p.attention_projections) {
+  if (p.attention_projections == kernels::AttentionProjections::kQuery) {
+    specs.push_back({"fusion.query.weight", {D, D, 1, 1}});
+    specs.push_back({"fusion.query.bias", {D}});
+  }
+  if (p.attention_projections == kernels::AttentionProjections::kAll) {
     specs.push_back({"fusion.attention.in_proj_weight", {3 * D, D}});
     specs.push_back({"fusion.attention.in_proj_bias", {3 * D}});
     specs.push_back({"fusion.attention.out_proj.weight", {D, D}});
@@ -509,7 +523,7 @@ Status PerceptionModel::fuse_attention(const FusionInputs& in) noexcept {
   for (int j = 0; j < in.agents; ++j) {
     const auto uj = static_cast<std::size_t>(j);
     a.features[uj] = in.features[uj];
-    if (uj < in.confidence.size()) a.confidence[uj] = in.confidence[uj];
+    if (profile_.attention_confidence && uj < in.confidence.size()) a.confidence[uj] = in.confidence[uj];
   }
   a.output = attended_;
   a.row_begin = 0;

@@ -35,6 +35,8 @@ constexpr PerceptionProfile make_default() {
   p.down_blocks = 1;
   p.head_channels = 32;
   p.attention_heads = 1;
+  p.attention_projections = kernels::AttentionProjections::kQuery;
+  p.attention_confidence = false;
   p.ffn_channels = 64;
   return p;
 }
@@ -52,7 +54,8 @@ constexpr PerceptionProfile make_paper() {
   p.down_blocks = 1;
   p.head_channels = 64;
   p.attention_heads = 1;
-  p.attention_projections = true;
+  p.attention_projections = kernels::AttentionProjections::kAll;
+  p.attention_confidence = true;  // Eq. 9 as written
   p.ffn_channels = 128;
   return p;
 }
@@ -71,14 +74,29 @@ platform::Expected<PerceptionProfile, InitError> find_profile(std::string_view n
   return unexpected(InitError{"perception profile '" + std::string(name) + "' is not known (default, paper)"});
 }
 
+// "0" and "1" are what the signature said before the query-only projection existed, so
+// older files still name what they hold.
+const char* projections_code(kernels::AttentionProjections p) noexcept {
+  switch (p) {
+    case kernels::AttentionProjections::kNone:
+      return "0";
+    case kernels::AttentionProjections::kQuery:
+      return "q";
+    case kernels::AttentionProjections::kAll:
+      return "1";
+  }
+  return "?";
+}
+
 std::string profile_signature(const PerceptionProfile& p) {
   char line[288];
   const auto g = [](float v) { return static_cast<double>(v); };
   std::snprintf(line, sizeof line,
-                "grid %g %g %g %g %g %g %g P %d D %d B %d blocks %d Hc %d heads %d proj %d F %d h %g",
+                "grid %g %g %g %g %g %g %g P %d D %d B %d blocks %d Hc %d heads %d proj %s conf %d F %d h %g",
                 g(p.grid.x_min), g(p.grid.x_max), g(p.grid.y_min), g(p.grid.y_max), g(p.grid.z_min), g(p.grid.z_max),
                 g(p.grid.cell), p.pillar_channels, p.feature_channels, p.down_channels, p.down_blocks, p.head_channels,
-                p.attention_heads, p.attention_projections ? 1 : 0, p.ffn_channels, g(p.sensor_height_m));
+                p.attention_heads, projections_code(p.attention_projections), p.attention_confidence ? 1 : 0,
+                p.ffn_channels, g(p.sensor_height_m));
   return line;
 }
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "kernel_test_util.hpp"
@@ -137,6 +138,42 @@ TEST(AttentionReference, MatchesTextbookMultiheadAttentionWithProjections) {
   EXPECT_EQ(out.poison_damage(), 0u);
 }
 
+// The query's projection alone is all projections with Wk = Wv = Wo = I and no biases but bq.
+struct QueryOnly {
+  std::vector<float> wq, bq, in_w, in_b, out_w, out_b;
+  QueryOnly(int c, std::uint32_t seed)
+      : wq(uniform(static_cast<std::size_t>(c * c), seed, -0.3F, 0.3F)),
+        bq(uniform(static_cast<std::size_t>(c), seed + 1)),
+        in_w(static_cast<std::size_t>(3 * c * c), 0.0F),
+        in_b(static_cast<std::size_t>(3 * c), 0.0F),
+        out_w(static_cast<std::size_t>(c * c), 0.0F),
+        out_b(static_cast<std::size_t>(c), 0.0F) {
+    std::copy(wq.begin(), wq.end(), in_w.begin());
+    std::copy(bq.begin(), bq.end(), in_b.begin());
+    for (int i = 0; i < c; ++i) {
+      in_w[static_cast<std::size_t>((c + i) * c + i)] = in_w[static_cast<std::size_t>((2 * c + i) * c + i)] = 1.0F;
+      out_w[static_cast<std::size_t>(i * c + i)] = 1.0F;
+    }
+  }
+};
+
+TEST(AttentionReference, MatchesTextbookWithTheQueryProjectionAlone) {
+  std::vector<float> scratch;
+  for (auto [c, heads, agents] : {std::tuple{32, 1, 5}, std::tuple{16, 4, 3}, std::tuple{8, 2, 1}}) {
+    const Scene s = make_scene(3, 7, c, agents, 30, true);
+    const QueryOnly p(c, 11);
+    platform::Arena arena = std::move(platform::Arena::create(std::size_t{1} << 20)).value();
+    auto plan = pack_query_attention(c, heads, p.wq, p.bq, arena);
+    ASSERT_TRUE(plan.has_value()) << plan.error().message;
+    PoisonedMap out(s.h, s.w, c);
+    run(kernel_table(Variant::kScalar), *plan, s, out.view(), scratch);
+    const auto expected = textbook(s, heads, &p.in_w, &p.in_b, &p.out_w, &p.out_b);
+    EXPECT_LE(test::worst_ratio(out.cview(), channels_last(expected.data(), s.h, s.w, c), 1e-5, 1e-4), 1.0) << c;
+    EXPECT_EQ(out.poison_damage(), 0u);
+    EXPECT_EQ(out.unwritten(), 0u);
+  }
+}
+
 TEST(AttentionPack, RejectsBadShapes) {
   EXPECT_FALSE(plain_attention(64, 3).has_value());    // 64 / 3 is not whole
   EXPECT_FALSE(plain_attention(24, 2).has_value());    // head size 12 is not a power of two
@@ -145,6 +182,10 @@ TEST(AttentionPack, RejectsBadShapes) {
   platform::Arena arena = std::move(platform::Arena::create(1 << 20)).value();
   const auto short_w = uniform(10, 1);
   EXPECT_FALSE(pack_attention(16, 2, short_w, {}, short_w, {}, arena).has_value());
+  EXPECT_FALSE(pack_query_attention(16, 2, short_w, {}, arena).has_value());
+  const auto square = uniform(16 * 16, 2);
+  EXPECT_FALSE(pack_query_attention(16, 2, square, short_w, arena).has_value());  // bias of 10, not 16
+  EXPECT_TRUE(pack_query_attention(16, 2, square, {}, arena).has_value());
 }
 
 class AttentionSimd : public ::testing::TestWithParam<Variant> {};
@@ -210,6 +251,22 @@ TEST_P(AttentionSimd, WithProjectionsMatchesTheScalarReference) {
   EXPECT_EQ(scope.count(), 0u);
   EXPECT_LE(test::worst_ratio(actual.cview(), expected.cview(), 1e-5, 1e-4), 1.0);
   EXPECT_EQ(actual.poison_damage(), 0u);
+}
+
+TEST_P(AttentionSimd, WithTheQueryProjectionMatchesTheScalarReference) {
+  const int c = 32;
+  const Scene s = make_scene(4, 13, c, 5, 70, true);
+  const QueryOnly p(c, 9);
+  platform::Arena arena = std::move(platform::Arena::create(std::size_t{1} << 20)).value();
+  auto plan = pack_query_attention(c, 1, p.wq, p.bq, arena);
+  ASSERT_TRUE(plan.has_value());
+  PoisonedMap expected(s.h, s.w, c), actual(s.h, s.w, c);
+  std::vector<float> scratch;
+  run(kernel_table(Variant::kScalar), *plan, s, expected.view(), scratch);
+  run(kernel_table(GetParam()), *plan, s, actual.view(), scratch);
+  EXPECT_LE(test::worst_ratio(actual.cview(), expected.cview(), 1e-5, 1e-4), 1.0);
+  EXPECT_EQ(actual.poison_damage(), 0u);
+  EXPECT_EQ(actual.unwritten(), 0u);
 }
 
 INSTANTIATE_TEST_SUITE_P(Variants, AttentionSimd, ::testing::ValuesIn(test::simd_variants()), test::variant_param_name);

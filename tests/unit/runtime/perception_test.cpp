@@ -33,7 +33,8 @@ PerceptionProfile tiny_profile() {
   p.head_channels = 8;
   p.ffn_channels = 16;
   p.attention_heads = 2;
-  p.attention_projections = true;  // the default profile's parity test covers the plain path
+  p.attention_projections = kernels::AttentionProjections::kAll;  // the default profile's parity test covers kQuery
+  p.attention_confidence = true;                                  // and its fusion without confidence weights
   p.max_candidates = 32;
   p.max_detections = 16;
   return p;
@@ -114,7 +115,9 @@ TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   odd.grid.x_max = 36.25F;  // 289 columns
   EXPECT_FALSE(validate(odd).has_value());
   EXPECT_EQ(profile_signature(default_profile()),
-            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj 0 F 64 h 1.8");
+            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj q conf 0 F 64 h 1.8");
+  EXPECT_EQ(profile_signature(paper),
+            "grid -36 36 -12 12 -3 1 0.125 P 64 D 64 B 128 blocks 1 Hc 64 heads 1 proj 1 conf 1 F 128 h 1.8");
 }
 
 TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
@@ -190,6 +193,33 @@ TEST(PerceptionModel, ForwardPassesAllocateNothing) {
   EXPECT_GT(model->pillar_stats().pillars, 0u);
   EXPECT_LE(model->detections().size(), static_cast<std::size_t>(p.max_detections));
   EXPECT_EQ(arena->failed_allocations(), 0u);
+}
+
+// The ego and four copies of its own map as supporters, at a confidence of 0.25: the fused
+// map must change with the confidence maps exactly when the profile weights by them.
+TEST(PerceptionModel, WeighsTheAttentionByConfidenceOnlyWhereTheProfileSaysSo) {
+  for (const bool weighted : {true, false}) {
+    PerceptionProfile p = tiny_profile();
+    p.attention_confidence = weighted;
+    auto arena = platform::Arena::create(arena_bytes_for(p));
+    ASSERT_TRUE(arena.has_value());
+    auto model = create(p, write_weights(p), *arena);
+    ASSERT_TRUE(model.has_value()) << model.error().message;
+    const std::vector<float> points = sweep(3000, 2);
+    ASSERT_TRUE(model->encode(points, points.size() / 4).is_ok());
+    const std::vector<float> features(model->features().data(), model->features().data() + model->features().size());
+    const std::vector<float> quarter(static_cast<std::size_t>(p.rows() * p.cols()), 0.25F);
+    kernels::ConstHwc maps[5], confs[5];
+    for (int j = 0; j < 5; ++j) {
+      maps[j] = kernels::channels_last<const float>(features.data(), p.rows(), p.cols(), p.feature_channels);
+      if (j > 0) confs[j] = kernels::channels_last<const float>(quarter.data(), p.rows(), p.cols(), 1);
+    }
+    ASSERT_TRUE(model->fuse_attention(FusionInputs{5, maps, confs}).is_ok());
+    const std::vector<float> with(model->fused().data(), model->fused().data() + model->fused().size());
+    ASSERT_TRUE(model->fuse_attention(FusionInputs{5, maps, {}}).is_ok());
+    const std::vector<float> without(model->fused().data(), model->fused().data() + model->fused().size());
+    EXPECT_EQ(with == without, !weighted) << "attention_confidence " << weighted;
+  }
 }
 
 TEST(PerceptionModel, RejectsMisShapedInputs) {

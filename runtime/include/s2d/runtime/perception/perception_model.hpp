@@ -15,9 +15,9 @@
 //             heatmap 1x1 -> C logits, regression 1x1 -> 8C (detection.hpp's channels)
 //           confidence = Gaussian5(max_c sigmoid(heatmap)) (Where2Comm; Eq. 3), then
 //           top-k, box decoding and rotated-box NMS -> detections.
-//   fuse:   per-location multi-head attention over the ego and its supporters with their
-//           confidence maps as weights, then a feed-forward layer with a residual
-//           (the paper's Eq. 9):  A = MHA(F_0; F_j, w_j = Conf_j),
+//   fuse:   per-location multi-head attention over the ego and its supporters, with their
+//           confidence maps as weights where the profile says so, then a feed-forward
+//           layer with a residual (the paper's Eq. 9):  A = MHA(F_0; F_j, w_j = Conf_j),
 //                                 F~ = A + W2 relu(W1 A + b1) + b2;
 //           or the Max-fusion ablation, F~ = max_j F_j (elementwise).
 //
@@ -59,7 +59,9 @@ struct WeightSpec {
 struct FusionInputs {
   int agents = 1;  // agent 0 is the ego; at most kernels::kMaxAgents
   std::span<const kernels::ConstHwc> features;    // H x W x D each
-  std::span<const kernels::ConstHwc> confidence;  // H x W x 1 each, empty views for weight 1
+  // H x W x 1 each, empty views for weight 1; read only when the profile's
+  // attention_confidence is set (Max fusion never reads them)
+  std::span<const kernels::ConstHwc> confidence;
 };
 
 class PerceptionModel {

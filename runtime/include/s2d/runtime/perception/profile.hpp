@@ -13,6 +13,7 @@
 #include <string>
 #include <string_view>
 
+#include "s2d/kernels/attention.hpp"
 #include "s2d/kernels/pillars.hpp"
 #include "s2d/platform/status.hpp"
 
@@ -34,9 +35,15 @@ struct PerceptionProfile {
   int down_blocks = 1;       // extra 3x3 B -> B convolutions at stride 2
   int head_channels = 32;    // the shared 3x3 convolution in front of the heads
   int attention_heads = 1;   // per-location MHA of the fusion (Eq. 9)
-  // nn.MultiheadAttention's q/k/v/out projections; without them the attention runs on the
-  // features themselves, as Where2Comm's AttentionFusion does.
-  bool attention_projections = false;
+  // kAll: nn.MultiheadAttention's q/k/v/out projections; kNone: the attention runs on the
+  // features themselves, as Where2Comm's AttentionFusion does; kQuery: the ego's query alone
+  // is projected (kernels/attention.hpp), which is what lets the attention prefer a supporter.
+  kernels::AttentionProjections attention_projections = kernels::AttentionProjections::kNone;
+  // Eq. 9's "(.) C_j": each agent's attention weight times its confidence at the cell. The
+  // default profile leaves it out: its smoothed confidence peaks near 0.3, so a supporter
+  // would count for a third of the ego even where only it sees something
+  // (docs/architecture.md, "Perception").
+  bool attention_confidence = true;
   int ffn_channels = 64;     // hidden width of the fusion's feed-forward layer
   int max_candidates = 256;  // top-k before NMS (<= kernels::kMaxNmsBoxes)
   int max_detections = 128;  // kept after NMS
@@ -55,9 +62,11 @@ struct PerceptionProfile {
 
 // What a weights file must have been made for, as one line: the grid's box and cell and
 // every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
-// proj 0 F 64 h 1.8"). The PyTorch mirror writes the same line (profile_signature() in
-// tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
-// tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
+// proj q conf 0 F 64 h 1.8"; proj 0 / q / 1: none, the query's, all; conf: confidence
+// weights). The PyTorch mirror writes
+// the same line (profile_signature() in tools/train/s2d_perception.py) into the metadata key
+// `geometry`, so the two profile tables cannot drift apart unnoticed: equal shapes do not
+// mean equal cells.
 [[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
 
 // Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
