@@ -108,25 +108,6 @@ void conv_row(const KernelTable& k, const PackedConv& plan, ConstHwc in, Hwc out
   k.conv(a);
 }
 
-// Keys and values are the agents' own rows; only the query row is computed into scratch.
-void fuse_with_query_projection(const KernelTable& kernels, const FuseAttentionArgs& args, AttentionCoreArgs& core) {
-  const std::int64_t w = args.output.shape(1);
-  const Hwc q_row = channels_last(args.scratch.data(), 1, w, args.plan->channels);
-  for (int y = args.row_begin; y < args.row_end; ++y) {
-    conv_row(kernels, args.plan->query, row_of(args.features[0], y), q_row);
-    for (int j = 0; j < args.agents; ++j) {
-      const auto uj = static_cast<std::size_t>(j);
-      core.keys[uj] = core.values[uj] = row_of(args.features[uj], y);
-      core.confidence[uj] = args.confidence[uj].empty() ? ConstHwc() : row_of(args.confidence[uj], y);
-    }
-    core.query = q_row;
-    core.output = row_of(args.output, y);
-    core.row_begin = 0;
-    core.row_end = 1;
-    kernels.attention(core);
-  }
-}
-
 }  // namespace
 
 void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) noexcept {
@@ -147,10 +128,9 @@ void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) n
     kernels.attention(core);
     return;
   }
-  if (plan.projections == AttentionProjections::kQuery) {
-    fuse_with_query_projection(kernels, args, core);
-    return;
-  }
+  // Row by row through scratch. With the query's projection alone (kQuery), keys and values
+  // are the agents' own rows and the attention writes the output row directly.
+  const bool all = plan.projections == AttentionProjections::kAll;
   const std::int64_t w = args.output.shape(1);
   const std::int64_t c = plan.channels;
   float* q = args.scratch.data();
@@ -162,19 +142,23 @@ void fuse_attention(const KernelTable& kernels, const FuseAttentionArgs& args) n
     conv_row(kernels, plan.query, row_of(args.features[0], y), q_row);
     for (int j = 0; j < args.agents; ++j) {
       const auto uj = static_cast<std::size_t>(j);
-      float* agent_kv = kv + static_cast<std::int64_t>(j) * w * 2 * c;
-      conv_row(kernels, plan.key_value, row_of(args.features[uj], y), channels_last(agent_kv, 1, w, 2 * c));
-      // Keys are channels [0, C) and values [C, 2C) of each pixel of the agent's row.
-      core.keys[uj] = ConstHwc(agent_kv, {1, w, c}, {w * 2 * c, 2 * c, 1});
-      core.values[uj] = ConstHwc(agent_kv + c, {1, w, c}, {w * 2 * c, 2 * c, 1});
+      if (all) {
+        float* agent_kv = kv + static_cast<std::int64_t>(j) * w * 2 * c;
+        conv_row(kernels, plan.key_value, row_of(args.features[uj], y), channels_last(agent_kv, 1, w, 2 * c));
+        // Keys are channels [0, C) and values [C, 2C) of each pixel of the agent's row.
+        core.keys[uj] = ConstHwc(agent_kv, {1, w, c}, {w * 2 * c, 2 * c, 1});
+        core.values[uj] = ConstHwc(agent_kv + c, {1, w, c}, {w * 2 * c, 2 * c, 1});
+      } else {
+        core.keys[uj] = core.values[uj] = row_of(args.features[uj], y);
+      }
       core.confidence[uj] = args.confidence[uj].empty() ? ConstHwc() : row_of(args.confidence[uj], y);
     }
     core.query = q_row;
-    core.output = attended_row;
+    core.output = all ? attended_row : row_of(args.output, y);
     core.row_begin = 0;
     core.row_end = 1;
     kernels.attention(core);
-    conv_row(kernels, plan.out, attended_row, row_of(args.output, y));
+    if (all) conv_row(kernels, plan.out, attended_row, row_of(args.output, y));
   }
 }
 

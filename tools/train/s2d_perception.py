@@ -221,7 +221,7 @@ class Fusion(nn.Module):
         self.attention = _Projections(d) if mode == "all" else None
         self.query = None
         if mode == "query":
-            # Zero: the attention starts uniform over the agents (times their confidence), so
+            # Zero: the attention starts uniform over the agents, so
             # the supporters get gradient from the first step; q = f_0 would start saturated
             # on the ego's own vector (docs/architecture.md, "Perception").
             self.query = nn.Conv2d(d, d, 1)

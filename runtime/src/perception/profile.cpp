@@ -74,8 +74,7 @@ platform::Expected<PerceptionProfile, InitError> find_profile(std::string_view n
   return unexpected(InitError{"perception profile '" + std::string(name) + "' is not known (default, paper)"});
 }
 
-// "0" and "1" are what the signature said before the query-only projection existed, so
-// older files still name what they hold.
+// "0" and "1" keep the codes the signature had before the query-only projection existed.
 const char* projections_code(kernels::AttentionProjections p) noexcept {
   switch (p) {
     case kernels::AttentionProjections::kNone:

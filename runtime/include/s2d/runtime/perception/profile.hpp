@@ -40,8 +40,8 @@ struct PerceptionProfile {
   // is projected (kernels/attention.hpp), which is what lets the attention prefer a supporter.
   kernels::AttentionProjections attention_projections = kernels::AttentionProjections::kNone;
   // Eq. 9's "(.) C_j": each agent's attention weight times its confidence at the cell. The
-  // default profile leaves it out: its smoothed confidence peaks near 0.3, so a supporter
-  // would count for a third of the ego even where only it sees something
+  // default profile leaves it out: its smoothed confidence peaks near 0.25-0.3, so a
+  // supporter would count for about a quarter of the ego even where only it sees something
   // (docs/architecture.md, "Perception").
   bool attention_confidence = true;
   int ffn_channels = 64;     // hidden width of the fusion's feed-forward layer
@@ -63,10 +63,9 @@ struct PerceptionProfile {
 // What a weights file must have been made for, as one line: the grid's box and cell and
 // every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
 // proj q conf 0 F 64 h 1.8"; proj 0 / q / 1: none, the query's, all; conf: confidence
-// weights). The PyTorch mirror writes
-// the same line (profile_signature() in tools/train/s2d_perception.py) into the metadata key
-// `geometry`, so the two profile tables cannot drift apart unnoticed: equal shapes do not
-// mean equal cells.
+// weights). The PyTorch mirror writes the same line (profile_signature() in
+// tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
+// tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
 [[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
 
 // Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
