@@ -17,7 +17,8 @@ constexpr double kPi = std::numbers::pi;
 
 constexpr std::array<ScenarioInfo, kScenarioKindCount> kCatalogue = {{
     {ScenarioKind::kPedestrianCrossing, "pedestrian_crossing",
-     "pedestrians come round a building corner onto the zebra in front of the ego at an intersection"},
+     "pedestrians come round a building corner onto the zebra at an intersection, in front of a van that stops for "
+     "them ahead of the ego"},
     {ScenarioKind::kBicycleOvertaking, "bicycle_overtaking",
      "a bicycle ahead in a single-lane street, hidden behind a van that passes it; oncoming traffic"},
     {ScenarioKind::kPedestrianBlindSpot, "pedestrian_blind_spot",
@@ -175,7 +176,7 @@ Route forward_route(const RoadNetwork& net, int lane, double station, double len
 }
 
 VehicleParams van_params() {
-  // A Sprinter-class panel van (the moving occluder of bicycle_overtaking).
+  // A Sprinter-class panel van (the moving occluders of bicycle_overtaking and pedestrian_crossing).
   VehicleParams p;
   p.wheelbase_m = 3.66;
   p.length_m = 6.6;
@@ -312,16 +313,21 @@ class Builder {
   }
 
   // A supporter `ahead` metres in front of the ego on its route, driving it and beyond.
-  void add_leader(double ahead) {
+  int add_leader(double ahead, const VehicleParams& params = {}) {
     const RouteTrack t = make_route_track(net_, sc_.route);
     const double s = std::min(ahead, 0.5 * t.route.length);
     std::size_t k = 0;
     while (k + 1 < t.lane_start.size() && t.lane_start[k + 1] <= s) ++k;
-    const std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
     double station = s - t.lane_start[k];
-    if (net_.lane(lanes.front()).is_connector()) return;  // not inside an intersection
+    // Not inside an intersection: just beyond it instead.
+    while (net_.lane(sc_.route.lanes[k]).is_connector() && k + 1 < sc_.route.lanes.size()) {
+      ++k;
+      station = 0.5 * params.length_m + 1.0;
+    }
+    const std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
+    if (net_.lane(lanes.front()).is_connector()) return -1;
     Rng r = rng_.stream("leader");
-    add_supporter(forward_route(net_, lanes.front(), station, sc_.route.length - s + 250.0, r, false, lanes));
+    return add_supporter(forward_route(net_, lanes.front(), station, sc_.route.length - s + 250.0, r, false, lanes), 0.0, params);
   }
 
   void describe(const char* format, ...) __attribute__((format(printf, 2, 3))) {
@@ -333,12 +339,18 @@ class Builder {
     sc_.description = buffer;
   }
 
+  // Sets off when `by` (default: the ego) comes within trigger_distance of trigger_point.
   std::uint32_t add_event_walker(std::vector<Vec2> path, double speed, Vec2 trigger_point, double trigger_distance,
-                                 bool child = false, double delay = 0.0) {
+                                 bool child = false, int by = -1) {
+    if (by < 0) by = sc_.ego;
+    if (by < 0) {
+      error_ = "an event pedestrian needs the agent that triggers it: the route comes first";
+      return 0;
+    }
     ScriptedWalkerSpawn spawn;
     spawn.path = std::move(path);
     spawn.speed = speed;
-    spawn.trigger = {sc_.ego, trigger_point, trigger_distance, delay, -1.0};
+    spawn.trigger = {by, trigger_point, trigger_distance, 0.0, -1.0};
     spawn.child = child;
     const std::uint32_t id = w_.add_scripted_walker(spawn);
     sc_.events.push_back(id);
@@ -379,11 +391,11 @@ class Builder {
     // the middle of its lane.
     const double to_lane_centre = norm(step_out - wait) + 0.5 * lane.width - 0.2;
     const double trigger = lane.speed_limit * to_lane_centre / speed + 4.0;
-    add_event_walker({wait, step_out, across}, speed, step_out, trigger, child);
 
     Chain ch = chain_around(net_, lane.id, front, 90.0 + r.uniform(0.0, 40.0), 120.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
+    add_event_walker({wait, step_out, across}, speed, step_out, trigger, child);
     add_leader(35.0);
     // An oncoming car that is level with the gap about when the pedestrian steps out.
     const auto& oncoming = oncoming_lanes(net_, lane);
@@ -447,21 +459,25 @@ class Builder {
     for (std::size_t k = 1; k + 2 < path.size(); ++k) walk += norm(path[k] - path[k - 1]);
     const int group = 1 + r.integer(0, 2);
     const double speed = r.uniform(1.3, 1.6);
-    // The ego, about 7 m/s on its way in, reaches the zebra as they reach its lane.
+    // The van ahead of the ego, about 7 m/s on its way in, reaches the zebra as they reach its
+    // lane: it stops for them and hides them from the ego queued behind it, the stopped
+    // vehicle of the "multiple threat" crashes at real crossings. (Triggered by the ego, they
+    // crossed after the van had passed, in the ego's full view.)
     const double to_lane = walk + 0.5 * sw + 0.5 * approach.width;
     const double trigger = 7.0 * to_lane / speed + 3.0;
+
+    Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
+    if (!set_route(ch)) return;
+    protect(route_until(approach.id));
+    const int van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
       std::vector<Vec2> p = path;
       p.front() = p.front() + (1.0 * k) * side;
       const double beside = k == 0 ? 0.0 : (k == 1 ? 0.7 : -0.7);
       for (std::size_t j = p.size() - 3; j < p.size(); ++j) p[j] = p[j] + beside * d;
-      add_event_walker(p, speed, near_end, trigger);
+      add_event_walker(p, speed, near_end, trigger, false, van);
     }
-
-    Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
-    if (!set_route(ch)) return;
-    protect(route_until(approach.id));
     // A car on the cross road, coming to the intersection, sees round the corner.
     for (const IntersectionArm& b : x.arms) {
       if (dot(b.direction, side) < 0.9 || b.incoming.empty()) continue;
@@ -469,8 +485,8 @@ class Builder {
       const double station = std::max(0.0, net_.lane(lane).length() - 35.0);
       add_supporter(forward_route(net_, lane, station, 400.0, r, true));
     }
-    describe("pedestrian_crossing: %d pedestrian%s round the corner onto the zebra of intersection %d in front of the "
-             "ego; supporters: the intersection's RSU, a car on the cross road",
+    describe("pedestrian_crossing: %d pedestrian%s round the corner onto the zebra of intersection %d in front of "
+             "the van ahead of the ego; supporters: the van, the intersection's RSU, a car on the cross road",
              group, group > 1 ? "s come" : " comes", x.id);
   }
 

@@ -46,6 +46,39 @@ TEST(Scenario, EveryKindHasSitesAndBuildsWithItsEventAndSupporters) {
   }
 }
 
+// Each scripted pedestrian waits for an agent of the scenario to come near, and every one of
+// them sets off before its route ends. (Once, two kinds added theirs before the ego existed:
+// their trigger named no agent, and they stood in the shadow for the whole run.)
+TEST(Scenario, EveryEventPedestrianSetsOffDuringItsRoute) {
+  for (ScenarioKind kind : {ScenarioKind::kPedestrianCrossing, ScenarioKind::kPedestrianBlindSpot,
+                            ScenarioKind::kHighSpeedRoad}) {
+    for (std::uint64_t seed : {1u, 2u}) {
+      SCOPED_TRACE(std::string(to_string(kind)) + " seed " + std::to_string(seed));
+      const RouteSpec spec = scenario_route(*sil_town(), kind, seed);
+      auto sc = build_scenario(sil_town(), spec, quiet_world(), TrafficDensity{});
+      ASSERT_TRUE(sc.has_value()) << sc.error().message;
+      std::set<std::uint32_t> waiting;
+      for (const Actor& a : sc->world.actors()) {
+        if (a.behaviour != Behaviour::kScriptedWalker) continue;
+        const int by = a.script.trigger.agent;
+        ASSERT_GE(by, 0);
+        ASSERT_LT(static_cast<std::size_t>(by), sc->world.agents().size());
+        EXPECT_TRUE(sc->world.agents()[static_cast<std::size_t>(by)].is_vehicle());
+        waiting.insert(a.track_id);
+      }
+      ASSERT_FALSE(waiting.empty());
+      RunOptions options;
+      options.world = quiet_world();
+      auto run = run_route(sil_town(), spec, options, [&](const FrameView& view) {
+        for (const Actor& a : view.scenario.world.actors())
+          if (a.behaviour == Behaviour::kScriptedWalker && a.script.triggered) waiting.erase(a.track_id);
+      });
+      ASSERT_TRUE(run.has_value()) << run.error().message;
+      EXPECT_TRUE(waiting.empty()) << waiting.size() << " event pedestrian(s) never set off";
+    }
+  }
+}
+
 TEST(Scenario, TheSuiteIsDeterministicWithEveryKindInTurn) {
   const auto a = route_suite(*sil_town(), 1);
   const auto b = route_suite(*sil_town(), 1);
