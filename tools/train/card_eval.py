@@ -1,10 +1,11 @@
 #!/usr/bin/python3
-"""Appends the AP of `s2d eval perception` runs to a model card (model_card.md and .json).
+"""Writes the AP of `s2d eval perception` runs into a model card (model_card.md and .json).
 
     card_eval.py CARD_DIR EVAL.json [EVAL.json ...]
 
 Each EVAL.json is the --json output of one run (one policy, its frames, seed and scenario);
-the card gets one table row per run, so the weights and what they reach stay together.
+the card gets one table row per run, so the weights and what they reach stay together. An
+evaluation already in the card is replaced, so the same weights can be scored again.
 """
 
 import json
@@ -49,12 +50,18 @@ def main():
               "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "
               "\"Perception evaluation\"). Latency: the DSRC channel model's (its mean over the run's messages) "
               "or fixed by `--latency-ms`; 0 ms with `full` is ideal communication.", ""]
-    with open(os.path.join(card_dir, "model_card.md"), "a", encoding="utf-8") as f:
-        f.write("\n".join(lines))
+    md = os.path.join(card_dir, "model_card.md")
+    with open(md, encoding="utf-8") as f:
+        text = f.read()
+    cut = text.find("\n" + lines[1])
+    if cut >= 0:
+        text = text[:cut]
+    with open(md, "w", encoding="utf-8") as f:
+        f.write(text.rstrip("\n") + "\n" + "\n".join(lines))
     path = os.path.join(card_dir, "model_card.json")
     with open(path, encoding="utf-8") as f:
         card = json.load(f)
-    card.setdefault("evaluation", []).extend(runs)
+    card["evaluation"] = runs
     with open(path, "w", encoding="utf-8") as f:
         json.dump(card, f, indent=2)
 

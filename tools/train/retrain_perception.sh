@@ -9,7 +9,9 @@
 #   4. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # About 60 minutes on 2 cores (datasets ~1.5, the detector ~40, the fusion ~6, the evaluation
-# ~11; measured 2026-12-20 except the detector, timed one epoch of twelve); both stages
+# ~11; measured 2026-12-20 except the detector, timed one epoch of twelve). On a slower host
+# (AMD EPYC family 23, AVX2 only; 2026-12-21) one detector epoch took 11.7 minutes, so the
+# detector alone takes 2.3 hours there. Both stages
 # checkpoint every epoch, and running this again continues where it stopped (datasets and
 # stages already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
@@ -47,24 +49,5 @@ if [ ! -f "$fusion/perception_default.safetensors" ]; then
 fi
 models="$src/runtime/models"
 cp "$fusion/perception_default.safetensors" "$fusion/model_card.json" "$fusion/model_card.md" "$models/"
-# What the weights reach, into their card: every policy on held-out routes (seed 3), under
-# the channel model's latency and, for the policies that send, with ideal communication
-# (no latency: --latency-ms 0).
-runs=()
-evaluate() {  # NAME FRAMES ARGS...
-  local name=$1 frames=$2
-  shift 2
-  "$s2d" eval perception --frames "$frames" --seed 3 --weights "$models/perception_default.safetensors" "$@" \
-    --json "$work/eval_$name.json"
-  runs+=("$work/eval_$name.json")
-}
-for policy in none max where2comm full; do evaluate "$policy" 300 --policy "$policy"; done
-for policy in max where2comm full; do evaluate "${policy}_ideal" 300 --policy "$policy" --latency-ms 0; done
-for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do  # the occlusion scenarios
-  for policy in none where2comm full; do evaluate "${scenario}_$policy" 150 --policy "$policy" --scenario "$scenario"; done
-  for policy in where2comm full; do
-    evaluate "${scenario}_${policy}_ideal" 150 --policy "$policy" --scenario "$scenario" --latency-ms 0
-  done
-done
-$py "$src/tools/train/card_eval.py" "$models" "${runs[@]}"
+S2D="$s2d" "$src/tools/train/evaluate_perception.sh" "$work"
 echo "runtime/models/ updated (weights, model card with the evaluation)"

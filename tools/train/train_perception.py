@@ -460,7 +460,7 @@ def write_model_card(out, args, profile, train, val, history, weights_name):
              "- Data: " + _sources_text(train.sources),
              "- Held out: " + (_sources_text(val.sources) if val else "none"),
              f"- Last epoch: {json.dumps(last)}",
-             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py appends it)",
+             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py writes it, tools/train/evaluate_perception.sh runs it)",
              f"- Note: {args.note}", ""]
     _write_card(out, card, lines)
 
@@ -540,7 +540,7 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
              + (f"{baseline['val_fusion_init']['loss']:.4f}" if baseline.get("val_fusion_init") else "n/a")
              + "; fusion after the last epoch: " + (f"{last['val']['loss']:.4f}" if "val" in last else "n/a"),
              f"- Last epoch: {json.dumps(last)}",
-             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py appends it)",
+             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py writes it, tools/train/evaluate_perception.sh runs it)",
              f"- Note: {args.note}", ""]
     _write_card(out, card, lines)
 

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Scores the committed perception weights (runtime/models/perception_default.safetensors)
+# and writes the result into their model card, replacing the card's evaluation: every policy
+# on held-out routes (seed 3) under the channel model's latency and, for the policies that
+# send, with ideal communication (--latency-ms 0); then the three occlusion scenarios. Run
+# by retrain_perception.sh after training, and on its own whenever the SIL harness changes
+# what the held-out routes hold. The runs go in parallel, one per core: 24.5 minutes on 2
+# cores of a slow host (AMD EPYC family 23, AVX2 only, 2026-12-21, with tests running beside
+# it); about 11 minutes of one core's work on the host of 2026-12-20.
+#   tools/train/evaluate_perception.sh [WORK_DIR]      (default build/train; the runs' JSON go there)
+set -euo pipefail
+src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+s2d=${S2D:-$src/build/release/tools/s2d}
+work=${1:-$src/build/train}
+models="$src/runtime/models"
+[ -x "$s2d" ] || { echo "no $s2d: build first (tools/dev.sh build)" >&2; exit 2; }
+mkdir -p "$work"
+
+runs=()
+failed=0
+jobs_max=$(nproc)
+evaluate() {  # NAME FRAMES ARGS...
+  local name=$1 frames=$2
+  shift 2
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs_max" ]; do wait -n || failed=1; done
+  echo "evaluate: $name"
+  "$s2d" eval perception --frames "$frames" --seed 3 --weights "$models/perception_default.safetensors" "$@" \
+    --json "$work/eval_$name.json" >"$work/eval_$name.log" 2>&1 &
+  runs+=("$work/eval_$name.json")
+}
+for policy in none max where2comm full; do evaluate "$policy" 300 --policy "$policy"; done
+for policy in max where2comm full; do evaluate "${policy}_ideal" 300 --policy "$policy" --latency-ms 0; done
+for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do  # the occlusion scenarios
+  for policy in none where2comm full; do evaluate "${scenario}_$policy" 150 --policy "$policy" --scenario "$scenario"; done
+  for policy in where2comm full; do
+    evaluate "${scenario}_${policy}_ideal" 150 --policy "$policy" --scenario "$scenario" --latency-ms 0
+  done
+done
+for pid in $(jobs -rp); do wait "$pid" || failed=1; done
+if [ "$failed" -ne 0 ]; then
+  echo "evaluate: a run failed (its log is beside its JSON in $work); the card is unchanged" >&2
+  exit 1
+fi
+/usr/bin/python3 "$src/tools/train/card_eval.py" "$models" "${runs[@]}"
+echo "runtime/models/model_card.* updated with ${#runs[@]} evaluations"
