@@ -16,17 +16,21 @@ models="$src/runtime/models"
 [ -x "$s2d" ] || { echo "no $s2d: build first (tools/dev.sh build)" >&2; exit 2; }
 mkdir -p "$work"
 
-runs=()
-failed=0
+names=()
 jobs_max=$(nproc)
+# Each run in the background writes its exit status beside its JSON, so a failure is seen
+# whenever it happens and a JSON left by an earlier call is never taken for this one's.
 evaluate() {  # NAME FRAMES ARGS...
   local name=$1 frames=$2
   shift 2
-  while [ "$(jobs -rp | wc -l)" -ge "$jobs_max" ]; do wait -n || failed=1; done
+  while [ "$(jobs -rp | wc -l)" -ge "$jobs_max" ]; do wait -n || true; done
   echo "evaluate: $name"
-  "$s2d" eval perception --frames "$frames" --seed 3 --weights "$models/perception_default.safetensors" "$@" \
-    --json "$work/eval_$name.json" >"$work/eval_$name.log" 2>&1 &
-  runs+=("$work/eval_$name.json")
+  rm -f "$work/eval_$name.json" "$work/eval_$name.rc"
+  ( rc=0
+    "$s2d" eval perception --frames "$frames" --seed 3 --weights "$models/perception_default.safetensors" "$@" \
+      --json "$work/eval_$name.json" >"$work/eval_$name.log" 2>&1 || rc=$?
+    echo "$rc" >"$work/eval_$name.rc" ) &
+  names+=("$name")
 }
 for policy in none max where2comm full; do evaluate "$policy" 300 --policy "$policy"; done
 for policy in max where2comm full; do evaluate "${policy}_ideal" 300 --policy "$policy" --latency-ms 0; done
@@ -36,10 +40,14 @@ for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do
     evaluate "${scenario}_${policy}_ideal" 150 --policy "$policy" --scenario "$scenario" --latency-ms 0
   done
 done
-for pid in $(jobs -rp); do wait "$pid" || failed=1; done
-if [ "$failed" -ne 0 ]; then
-  echo "evaluate: a run failed (its log is beside its JSON in $work); the card is unchanged" >&2
-  exit 1
-fi
+wait
+runs=()
+for name in "${names[@]}"; do
+  if [ "$(cat "$work/eval_$name.rc" 2>/dev/null)" != 0 ]; then
+    echo "evaluate: run $name failed (see $work/eval_$name.log); the card is unchanged" >&2
+    exit 1
+  fi
+  runs+=("$work/eval_$name.json")
+done
 /usr/bin/python3 "$src/tools/train/card_eval.py" "$models" "${runs[@]}"
 echo "runtime/models/model_card.* updated with ${#runs[@]} evaluations"
