@@ -327,7 +327,8 @@ class Builder {
     const std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
     if (net_.lane(lanes.front()).is_connector()) return -1;
     Rng r = rng_.stream("leader");
-    return add_supporter(forward_route(net_, lanes.front(), station, sc_.route.length - s + 250.0, r, false, lanes), 0.0, params);
+    const Route route = forward_route(net_, lanes.front(), station, sc_.route.length - s + 250.0, r, false, lanes);
+    return add_supporter(route, 0.0, params);
   }
 
   void describe(const char* format, ...) __attribute__((format(printf, 2, 3))) {
