@@ -65,6 +65,9 @@ import s2d_perception as sp  # noqa: E402
 from sil_dataset import Dataset  # noqa: E402
 
 REG_WEIGHT = 0.25
+# Both stages' cards say where their AP comes from (the evaluation is added after training).
+METRICS_LINE = ("- Metrics: losses here; AP from `s2d eval perception` "
+                "(tools/train/card_eval.py writes it, tools/train/evaluate_perception.sh runs it)")
 
 
 def gaussian_radius(length, width, min_overlap=0.1):
@@ -460,7 +463,7 @@ def write_model_card(out, args, profile, train, val, history, weights_name):
              "- Data: " + _sources_text(train.sources),
              "- Held out: " + (_sources_text(val.sources) if val else "none"),
              f"- Last epoch: {json.dumps(last)}",
-             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py writes it, tools/train/evaluate_perception.sh runs it)",
+             METRICS_LINE,
              f"- Note: {args.note}", ""]
     _write_card(out, card, lines)
 
@@ -540,7 +543,7 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
              + (f"{baseline['val_fusion_init']['loss']:.4f}" if baseline.get("val_fusion_init") else "n/a")
              + "; fusion after the last epoch: " + (f"{last['val']['loss']:.4f}" if "val" in last else "n/a"),
              f"- Last epoch: {json.dumps(last)}",
-             "- Metrics: losses here; AP from `s2d eval perception` (tools/train/card_eval.py writes it, tools/train/evaluate_perception.sh runs it)",
+             METRICS_LINE,
              f"- Note: {args.note}", ""]
     _write_card(out, card, lines)
 
