@@ -15,6 +15,11 @@ function(s2d_add_test name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support s2d_alloc_hooks GTest::gtest GTest::gtest_main s2d_warnings)
+  if(S2D_SANITIZE MATCHES "address")
+    # gtest's assertion macros make thousands of scoped temporaries; instrumenting each for
+    # use-after-scope took half of the ASan build. The code under test keeps the check.
+    target_compile_options(${name} PRIVATE -fno-sanitize-address-use-after-scope)
+  endif()
   set(environment "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR}")
   add_test(NAME ${name} COMMAND ${name} --gtest_filter=-*SharedData*)
   set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT "${environment}")

@@ -4,9 +4,10 @@
 #
 #   tools/dev.sh demo    set up, build, run the default SIL scenario with pictures, then the
 #                        runtime's cycle over the recorded scans
-#   tools/dev.sh test    set up, build, and run the whole test suite (release, then
-#                        AddressSanitizer + UBSan, ThreadSanitizer, and the AArch64 cross
-#                        build of platform/ and kernels/ under qemu)
+#   tools/dev.sh test    set up, build, and run the whole test suite (release, then the
+#                        unit tests under AddressSanitizer + UBSan, the tests of threaded
+#                        code under ThreadSanitizer, and the AArch64 cross build of
+#                        platform/ and kernels/ under qemu)
 #   tools/dev.sh build [PRESET]   set up and build one preset (default: release)
 set -euo pipefail
 
@@ -33,6 +34,20 @@ run_tests() {
   shift
   step "test: $preset $*"
   ctest --preset "$preset" -j "$jobs" "$@"
+}
+
+# ThreadSanitizer has something to check only where threads share memory: the lock-free
+# hand-over and the logger (platform), the executor and the cycle (runtime), the drivers,
+# CAN and V2X. The kernels, the perception graph and the SIL are single-threaded, and ASan
+# runs their tests; building them again under TSan was a fifth of CI's time. Each test here
+# is an executable of the same name.
+tsan_tests=(platform_unit_tests platform_concurrency_tests runtime_unit_tests cycle_tests drivers_unit_tests
+  can_unit_tests can_socketcan_tests v2x_unit_tests sanitizer_canary)
+
+build_tsan_tests() {
+  step "build: tsan (${tsan_tests[*]})"
+  cmake --preset tsan >/dev/null
+  cmake --build --preset tsan -j "$jobs" --target "${tsan_tests[@]}"
 }
 
 shared_scans() {
@@ -64,8 +79,8 @@ case "$cmd" in
     run_tests release
     build asan
     run_tests asan -L unit
-    build tsan
-    run_tests tsan -L unit
+    build_tsan_tests
+    run_tests tsan -R "^($(IFS='|'; echo "${tsan_tests[*]}"))(_shared_data)?\$"
     build arm64
     run_tests arm64 -L arm
     step "all tests passed"
