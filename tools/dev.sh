@@ -39,8 +39,8 @@ run_tests() {
 # ThreadSanitizer has something to check only where threads share memory: the lock-free
 # hand-over and the logger (platform), the executor and the cycle (runtime), the drivers,
 # CAN and V2X. The kernels, the perception graph and the SIL are single-threaded, and ASan
-# runs their tests; building them again under TSan was a fifth of CI's time. Each test here
-# is an executable of the same name.
+# runs their tests; building them under TSan too took 7 of the 68 minutes of a fresh
+# `tools/dev.sh test` on a 2-core host. Each test here is an executable of the same name.
 tsan_tests=(platform_unit_tests platform_concurrency_tests runtime_unit_tests cycle_tests drivers_unit_tests
   can_unit_tests can_socketcan_tests v2x_unit_tests sanitizer_canary)
 

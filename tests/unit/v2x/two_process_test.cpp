@@ -172,19 +172,35 @@ TEST(V2xTwoProcesses, LostFeaturesBecomeGaussianNoise) {
   auto m = test::make_features(1, 2, 0, 0, 500);
   auto rx = std::make_unique<FeatureMessage>();
   platform::TimePoint arrival{};
-  ASSERT_TRUE(s.link->publish_features(*m).is_ok());
-  const auto end = Steady::now() + milliseconds(3000);
+  // Matching is per side: a writer can match a remote reader before that reader has matched
+  // the writer, and a sample sent in between is not delivered (volatile durability), so
+  // wait_for_peers on our side does not cover the echo's. One message sent once was lost so
+  // on a loaded 2-core machine; it is sent again until one comes back.
+  const auto end = Steady::now() + milliseconds(5000);
+  auto next_send = Steady::now();
   bool got = false;
   while (!got && Steady::now() < end) {
+    if (Steady::now() >= next_send) {
+      ASSERT_TRUE(s.link->publish_features(*m).is_ok());
+      next_send += milliseconds(300);
+    }
     std::this_thread::sleep_for(milliseconds(5));
     got = s.link->poll_features(*rx, arrival).is_ok();
   }
   ASSERT_TRUE(got);
-  EXPECT_EQ(s.link->counters().features_noised, 1U);
   std::size_t same = 0;
   for (std::size_t i = 0; i < m->value_count(); ++i) same += rx->values[i] == m->values[i] ? 1U : 0U;
   EXPECT_LT(same, m->value_count() / 10);
   EXPECT_EQ(rx->cell_indices[10], m->cell_indices[10]);
+  // With loss probability 1 every echo that came back was noised: the first and any resent
+  // one still in flight.
+  std::uint64_t received = 1;
+  const auto settle = Steady::now() + milliseconds(600);
+  while (Steady::now() < settle) {
+    std::this_thread::sleep_for(milliseconds(5));
+    while (s.link->poll_features(*rx, arrival).is_ok()) ++received;
+  }
+  EXPECT_EQ(s.link->counters().features_noised, received);
 }
 
 }  // namespace
