@@ -17,7 +17,8 @@ function(s2d_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} s2d_test_support s2d_alloc_hooks GTest::gtest GTest::gtest_main s2d_warnings)
   if(S2D_SANITIZE MATCHES "address")
     # gtest's assertion macros make thousands of scoped temporaries; instrumenting each for
-    # use-after-scope took half of the ASan build. The code under test keeps the check.
+    # use-after-scope doubled the tests' compile time under ASan (docs/architecture.md,
+    # Tests). The code under test keeps the check.
     target_compile_options(${name} PRIVATE -fno-sanitize-address-use-after-scope)
   endif()
   set(environment "S2D_SOURCE_DIR=${PROJECT_SOURCE_DIR};S2D_SHARED_DATA_DIR=${S2D_SHARED_DATA_DIR}")
