@@ -193,14 +193,15 @@ TEST(V2xTwoProcesses, LostFeaturesBecomeGaussianNoise) {
   EXPECT_LT(same, m->value_count() / 10);
   EXPECT_EQ(rx->cell_indices[10], m->cell_indices[10]);
   // With loss probability 1 every echo that came back was noised: the first and any resent
-  // one still in flight (one taken late may still be held by the emulator, hence >=).
+  // one still in flight. One counted as noised when taken is released after its delay, so
+  // the drain goes on until the counts meet (or 3 s pass).
   std::uint64_t received = 1;
-  const auto settle = Steady::now() + milliseconds(600);
-  while (Steady::now() < settle) {
+  const auto settle = Steady::now() + milliseconds(600), give_up = Steady::now() + milliseconds(3000);
+  while (Steady::now() < give_up && (Steady::now() < settle || received < s.link->counters().features_noised)) {
     std::this_thread::sleep_for(milliseconds(5));
     while (s.link->poll_features(*rx, arrival).is_ok()) ++received;
   }
-  EXPECT_GE(s.link->counters().features_noised, received);
+  EXPECT_EQ(s.link->counters().features_noised, received);
 }
 
 }  // namespace
