@@ -16,9 +16,9 @@ namespace {
 using json = nlohmann::ordered_json;
 
 
-// The object's position relative to the route ahead of the ego: near when it projects onto
-// (progress, progress + ahead] within `lateral` metres.
-bool near_route_ahead(const RouteTrack& t, Vec2 p, const OcclusionRule& rule) {
+// How far ahead along the route the object is, when it projects onto
+// (progress, progress + ahead) within `lateral` metres of the route; nothing otherwise.
+std::optional<double> ahead_along_route(const RouteTrack& t, Vec2 p, const OcclusionRule& rule) {
   const auto& line = t.route.polyline;
   const double from = t.progress, to = t.progress + rule.ahead_m;
   double best = std::numeric_limits<double>::infinity();
@@ -37,21 +37,47 @@ bool near_route_ahead(const RouteTrack& t, Vec2 p, const OcclusionRule& rule) {
     }
   }
   // At the ends of the window the clamped projection is not "beside the route".
-  return best <= rule.lateral_m && best_s > from + 1e-6 && best_s < to - 1e-6;
+  if (best <= rule.lateral_m && best_s > from + 1e-6 && best_s < to - 1e-6) return best_s - from;
+  return std::nullopt;
 }
 
-json occlusion_json(const OcclusionStats& o) {
+OcclusionRole role_of(const ObjectState& o) noexcept {
+  if (o.agent) return OcclusionRole::kSupporter;
+  return o.event ? OcclusionRole::kEvent : OcclusionRole::kBackground;
+}
+
+std::size_t distance_band(double ahead, const OcclusionRule& rule) noexcept {
+  const auto band = static_cast<std::size_t>(ahead / rule.ahead_m * static_cast<double>(kOcclusionDistanceBands));
+  return std::min(band, kOcclusionDistanceBands - 1);
+}
+
+json tally_json(const OcclusionTally& t) {
+  return {{"samples", t.samples}, {"ego_blind", t.ego_blind}, {"covered", t.covered}, {"occluded_share", t.share()}};
+}
+
+json occlusion_json(const OcclusionStats& o, const OcclusionRule& rule) {
   json by_class = json::object();
-  for (std::size_t c = 0; c < kActorClassCount; ++c) {
-    const auto cls = static_cast<ActorClass>(c);
-    by_class[std::string(to_string(cls))] = {{"samples", o.samples_by_class[c]}, {"covered", o.covered_by_class[c]}};
+  for (std::size_t c = 0; c < kActorClassCount; ++c)
+    by_class[std::string(to_string(static_cast<ActorClass>(c)))] = tally_json(o.by_class[c]);
+  json by_role = json::object();
+  for (std::size_t r = 0; r < kOcclusionRoleCount; ++r)
+    by_role[std::string(to_string(static_cast<OcclusionRole>(r)))] = tally_json(o.by_role[r]);
+  json by_distance = json::array();
+  const double band = rule.ahead_m / static_cast<double>(kOcclusionDistanceBands);
+  for (std::size_t b = 0; b < kOcclusionDistanceBands; ++b) {
+    json t = tally_json(o.by_distance[b]);
+    t["from_m"] = band * static_cast<double>(b);
+    t["to_m"] = band * static_cast<double>(b + 1);
+    by_distance.push_back(std::move(t));
   }
   return {{"frames", o.frames},
-          {"samples", o.samples},
-          {"ego_blind", o.ego_blind},
-          {"covered", o.covered},
+          {"samples", o.all.samples},
+          {"ego_blind", o.all.ego_blind},
+          {"covered", o.all.covered},
           {"occluded_share", o.occluded_share()},
-          {"by_class", by_class}};
+          {"by_class", by_class},
+          {"by_role", by_role},
+          {"by_distance", by_distance}};
 }
 
 json rule_json(const OcclusionRule& r) {
@@ -68,14 +94,14 @@ json reasons_json(const RouteOutcome& o) {
   return j;
 }
 
-void describe_route(json& j, const RouteOutcome& o) {
+void describe_route(json& j, const RouteOutcome& o, const OcclusionRule& rule) {
   j["name"] = o.spec.name;
   j["scenario"] = std::string(to_string(o.spec.kind));
   j["seed"] = o.spec.seed;
   j["site"] = o.spec.site;
   j["description"] = o.description;
   j["occluded_share"] = o.occlusion.occluded_share();
-  j["occlusion"] = occlusion_json(o.occlusion);
+  j["occlusion"] = occlusion_json(o.occlusion, rule);
   j["sim_s"] = o.sim_s;
   j["expert_decisions"] = reasons_json(o);
   j["driver"] = std::string(to_string(o.driver));
@@ -110,15 +136,28 @@ RouteRules rules_of(RulesPreset preset) noexcept {
   return preset == RulesPreset::kLeaderboard ? RouteRules::leaderboard() : RouteRules::v2xverse();
 }
 
-OcclusionStats& OcclusionStats::operator+=(const OcclusionStats& o) noexcept {
-  frames += o.frames;
+std::string_view to_string(OcclusionRole role) noexcept {
+  switch (role) {
+    case OcclusionRole::kSupporter: return "supporter";
+    case OcclusionRole::kEvent: return "event";
+    case OcclusionRole::kBackground: return "background";
+  }
+  return "?";
+}
+
+OcclusionTally& OcclusionTally::operator+=(const OcclusionTally& o) noexcept {
   samples += o.samples;
   ego_blind += o.ego_blind;
   covered += o.covered;
-  for (std::size_t c = 0; c < kActorClassCount; ++c) {
-    samples_by_class[c] += o.samples_by_class[c];
-    covered_by_class[c] += o.covered_by_class[c];
-  }
+  return *this;
+}
+
+OcclusionStats& OcclusionStats::operator+=(const OcclusionStats& o) noexcept {
+  frames += o.frames;
+  all += o.all;
+  for (std::size_t c = 0; c < kActorClassCount; ++c) by_class[c] += o.by_class[c];
+  for (std::size_t r = 0; r < kOcclusionRoleCount; ++r) by_role[r] += o.by_role[r];
+  for (std::size_t b = 0; b < kOcclusionDistanceBands; ++b) by_distance[b] += o.by_distance[b];
   return *this;
 }
 
@@ -130,20 +169,23 @@ void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track,
   for (std::size_t j = 0; j < frame.objects.size(); ++j) {
     const ObjectState& o = frame.objects[j];
     if (o.agent && o.agent_index == ego) continue;
-    if (o.parked) continue;  // the share is of road users (actors), as the SIL issue defines it
-    if (!near_route_ahead(track, o.box.pose.position(), rule)) continue;
-    const auto cls = static_cast<std::size_t>(o.cls);
-    ++stats.samples;
-    ++stats.samples_by_class[cls];
-    if (!rule.ego_blind(mine->object_hits[j])) continue;
-    ++stats.ego_blind;
+    // The share is of the actors, as the SIL issue names them (vehicles, bicycles and
+    // pedestrians of the traffic and the scenarios): parked vehicles are scenery, and the
+    // supporter vehicles are the other viewpoints, tallied apart (by_role) and left out.
+    if (o.parked) continue;
+    const std::optional<double> ahead = ahead_along_route(track, o.box.pose.position(), rule);
+    if (!ahead) continue;
+    const bool blind = rule.ego_blind(mine->object_hits[j]);
     std::uint32_t best = 0;
     for (const AgentSweep& s : frame.sweeps)
       if (s.agent != ego) best = std::max(best, s.object_hits[j]);
-    if (rule.supporter_sees(best)) {
-      ++stats.covered;
-      ++stats.covered_by_class[cls];
-    }
+    const bool seen = rule.supporter_sees(best);
+    const OcclusionRole role = role_of(o);
+    stats.by_role[static_cast<std::size_t>(role)].count(blind, seen);
+    if (role == OcclusionRole::kSupporter) continue;
+    stats.all.count(blind, seen);
+    stats.by_class[static_cast<std::size_t>(o.cls)].count(blind, seen);
+    stats.by_distance[distance_band(*ahead, rule)].count(blind, seen);
   }
 }
 
@@ -229,7 +271,7 @@ SuiteOutcome summarise(std::uint64_t seed, std::vector<RouteOutcome> routes) {
 
 std::string run_json(const RouteOutcome& o, const RunOptions& options) {
   json j = json::parse(route_json(o.result));
-  describe_route(j, o);
+  describe_route(j, o, options.occlusion);
   j["rules"] = std::string(to_string(options.rules));
   j["occlusion_rule"] = rule_json(options.occlusion);
   return j.dump(2);
@@ -239,11 +281,11 @@ std::string suite_outcome_json(const SuiteOutcome& s, const RunOptions& options)
   std::vector<RouteResult> results;
   for (const RouteOutcome& r : s.routes) results.push_back(r.result);
   json j = json::parse(suite_json(s.suite, results));
-  for (std::size_t i = 0; i < s.routes.size(); ++i) describe_route(j["routes"][i], s.routes[i]);
+  for (std::size_t i = 0; i < s.routes.size(); ++i) describe_route(j["routes"][i], s.routes[i], options.occlusion);
   j["rules"] = std::string(to_string(options.rules));
   j["seed"] = s.seed;
   j["occluded_share"] = s.occlusion.occluded_share();
-  j["occlusion"] = occlusion_json(s.occlusion);
+  j["occlusion"] = occlusion_json(s.occlusion, options.occlusion);
   j["occlusion_rule"] = rule_json(options.occlusion);
   j["sensing_every_n_frames"] = options.world.sensing.every_n_frames;
   return j.dump(2);

@@ -86,6 +86,33 @@ void print_route_row(std::FILE* out, const RouteOutcome& r) {
                r.occlusion.occluded_share());
 }
 
+void print_occlusion_row(std::FILE* out, std::string_view who, const sim::OcclusionTally& t, std::uint64_t all) {
+  std::fprintf(out, "  %-20s %6.1f %% of samples  ego blind %5.1f %%  covered %5.1f %%\n", std::string(who).c_str(),
+               all ? 100.0 * static_cast<double>(t.samples) / static_cast<double>(all) : 0.0,
+               t.samples ? 100.0 * static_cast<double>(t.ego_blind) / static_cast<double>(t.samples) : 0.0,
+               100.0 * t.share());
+}
+
+// The share and what makes it: by role, by class and by distance ahead.
+void print_occlusion(std::FILE* out, const sim::OcclusionStats& o, const sim::OcclusionRule& rule) {
+  std::fprintf(out, "occluded share: %.3f (%llu of %llu actor samples near the route ahead; ego blind %llu)\n",
+               o.occluded_share(), static_cast<unsigned long long>(o.all.covered),
+               static_cast<unsigned long long>(o.all.samples), static_cast<unsigned long long>(o.all.ego_blind));
+  for (std::size_t r = 0; r < sim::kOcclusionRoleCount; ++r) {
+    const auto role = static_cast<sim::OcclusionRole>(r);
+    const std::string who = role == sim::OcclusionRole::kSupporter ? "supporters (left out)" : std::string(sim::to_string(role));
+    print_occlusion_row(out, who, o.by_role[r], o.all.samples);
+  }
+  for (std::size_t c = 0; c < sim::kActorClassCount; ++c)
+    print_occlusion_row(out, sim::to_string(static_cast<sim::ActorClass>(c)), o.by_class[c], o.all.samples);
+  for (std::size_t b = 0; b < sim::kOcclusionDistanceBands; ++b) {
+    const double width = rule.ahead_m / static_cast<double>(sim::kOcclusionDistanceBands);
+    char band[48];
+    std::snprintf(band, sizeof band, "%.0f-%.0f m ahead", width * static_cast<double>(b), width * static_cast<double>(b + 1));
+    print_occlusion_row(out, band, o.by_distance[b], o.all.samples);
+  }
+}
+
 void print_table_head(std::FILE* out) {
   std::fprintf(out, "%-9s %-22s %6s %6s %6s  %-16s %3s %3s %3s %6s %5s\n", "route", "scenario", "RC", "IP", "DS", "end",
                "ped", "veh", "lay", "length", "occl");
@@ -182,6 +209,7 @@ int sil_run(int argc, const char* const* argv) {
   std::fprintf(table, "%s\n", outcome->description.c_str());
   print_table_head(table);
   print_route_row(table, *outcome);
+  if (options.world.sensing.enabled) print_occlusion(table, outcome->occlusion, options.occlusion);
   print_speed(stderr, outcome->sim_s, outcome->wall_s, outcome->sweeps);
   if (!render_dir.empty()) std::fprintf(stderr, "%d pictures in %s\n", pictures, render_dir.c_str());
   if (!render_problem.empty()) {
@@ -241,10 +269,7 @@ int sil_suite(int argc, const char* const* argv) {
   std::fprintf(table, "suite (%zu routes, %s rules): RC %.2f  IP %.3f  DS %.2f  collisions/km %.3f  mean speed %.2f m/s\n",
                s.routes, std::string(sim::to_string(options.rules)).c_str(), s.route_completion, s.infraction_penalty,
                s.driving_score, s.collisions_per_km, s.mean_speed_m_s);
-  std::fprintf(table, "occluded share: %.3f (%llu of %llu object samples near the route ahead; ego blind %llu)\n",
-               suite.occlusion.occluded_share(), static_cast<unsigned long long>(suite.occlusion.covered),
-               static_cast<unsigned long long>(suite.occlusion.samples),
-               static_cast<unsigned long long>(suite.occlusion.ego_blind));
+  print_occlusion(table, suite.occlusion, options.occlusion);
   std::fprintf(table, "%s\n", std::string(sim::kTrafficControlNote).c_str());
   print_speed(stderr, sim_s, wall_s, sweeps);
   if (!sink.write(sim::suite_outcome_json(suite, options))) {

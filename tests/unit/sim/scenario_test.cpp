@@ -119,8 +119,8 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
     o.box.pose = {p.x, p.y, 0.0};
     f.objects.push_back(o);
   };
-  add(at(10.0, 0.0), ActorClass::kVehicle);     // 0: ahead, ego sees it
-  add(at(20.0, 3.0), ActorClass::kPedestrian);  // 1: ahead, ego blind, supporter sees it
+  add(at(12.0, 0.0), ActorClass::kVehicle);     // 0: ahead, ego sees it
+  add(at(22.0, 3.0), ActorClass::kPedestrian);  // 1: ahead, ego blind, supporter sees it
   add(at(25.0, -4.0), ActorClass::kBicycle);    // 2: ahead, ego blind, supporter barely
   add(at(45.0, 0.0), ActorClass::kVehicle);     // 3: too far ahead
   add(at(15.0, 20.0), ActorClass::kPedestrian); // 4: too far beside
@@ -131,29 +131,56 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
   f.objects.push_back(ego_body);                // 5: the ego itself never counts
   add(at(12.0, 3.0), ActorClass::kVehicle);     // 6: a parked car is not a road user
   f.objects.back().parked = true;
+  add(at(5.0, 2.0), ActorClass::kBicycle);      // 7: a scenario's event, ego blind, supporter sees it
+  f.objects.back().event = true;
+  add(at(8.0, -3.5), ActorClass::kVehicle);     // 8: a supporter vehicle the ego sees
+  f.objects.back().agent = true;
+  f.objects.back().agent_index = sc->ego + 1;
   AgentSweep ego;
   ego.agent = sc->ego;
-  ego.object_hits = {40, 4, 0, 0, 0, 0, 0};
+  ego.object_hits = {40, 4, 0, 0, 0, 0, 0, 2, 300};
   AgentSweep supporter;
   supporter.agent = sc->ego + 1;
-  supporter.object_hits = {60, 20, 19, 50, 50, 30, 80};
+  supporter.object_hits = {60, 20, 19, 50, 50, 30, 80, 25, 0};
   f.sweeps = {ego, supporter};
 
   OcclusionStats stats;
   count_occlusion(f, sc->ego, track, OcclusionRule{}, stats);
   EXPECT_EQ(stats.frames, 1u);
-  EXPECT_EQ(stats.samples, 3u);
-  EXPECT_EQ(stats.ego_blind, 2u);
-  EXPECT_EQ(stats.covered, 1u);
-  EXPECT_EQ(stats.covered_by_class[static_cast<std::size_t>(ActorClass::kPedestrian)], 1u);
-  EXPECT_NEAR(stats.occluded_share(), 1.0 / 3.0, 1e-12);
+  // The supporter (8) is tallied by role only: the share is of actors.
+  EXPECT_EQ(stats.all.samples, 4u);
+  EXPECT_EQ(stats.all.ego_blind, 3u);
+  EXPECT_EQ(stats.all.covered, 2u);
+  EXPECT_NEAR(stats.occluded_share(), 2.0 / 4.0, 1e-12);
+  const auto cls = [&](ActorClass c) { return stats.by_class[static_cast<std::size_t>(c)]; };
+  EXPECT_EQ(cls(ActorClass::kPedestrian).samples, 1u);
+  EXPECT_EQ(cls(ActorClass::kPedestrian).covered, 1u);
+  EXPECT_EQ(cls(ActorClass::kBicycle).samples, 2u);
+  EXPECT_EQ(cls(ActorClass::kBicycle).ego_blind, 2u);
+  EXPECT_EQ(cls(ActorClass::kBicycle).covered, 1u);
+  EXPECT_EQ(cls(ActorClass::kVehicle).samples, 1u);
+  EXPECT_EQ(cls(ActorClass::kVehicle).ego_blind, 0u);
+  const auto role = [&](OcclusionRole r) { return stats.by_role[static_cast<std::size_t>(r)]; };
+  EXPECT_EQ(role(OcclusionRole::kBackground).samples, 3u);
+  EXPECT_EQ(role(OcclusionRole::kBackground).covered, 1u);
+  EXPECT_EQ(role(OcclusionRole::kEvent).samples, 1u);
+  EXPECT_EQ(role(OcclusionRole::kEvent).covered, 1u);
+  EXPECT_EQ(role(OcclusionRole::kSupporter).samples, 1u);
+  EXPECT_EQ(role(OcclusionRole::kSupporter).ego_blind, 0u);
+  // By distance ahead, in thirds of the 30 m window: 5 m; 12 m; 22 and 25 m.
+  EXPECT_EQ(stats.by_distance[0].samples, 1u);
+  EXPECT_EQ(stats.by_distance[0].covered, 1u);
+  EXPECT_EQ(stats.by_distance[1].samples, 1u);
+  EXPECT_EQ(stats.by_distance[1].ego_blind, 0u);
+  EXPECT_EQ(stats.by_distance[2].samples, 2u);
+  EXPECT_EQ(stats.by_distance[2].covered, 1u);
 
   // Without the ego's sweep the frame says nothing.
   f.sweeps = {supporter};
   OcclusionStats none;
   count_occlusion(f, sc->ego, track, OcclusionRule{}, none);
   EXPECT_EQ(none.frames, 0u);
-  EXPECT_EQ(none.samples, 0u);
+  EXPECT_EQ(none.all.samples, 0u);
 }
 
 // Parked cars and trucks are ground truth (vehicles at rest), and the LiDAR counts line up

@@ -55,17 +55,43 @@ struct OcclusionRule {
   }
 };
 
-struct OcclusionStats {
-  std::uint64_t frames = 0;            // sensed frames with the ego's sweep
-  std::uint64_t samples = 0;           // (frame, object) pairs near the route ahead
-  std::uint64_t ego_blind = 0;         // of them, the ego sees with fewer than ego_max_points
-  std::uint64_t covered = 0;           // of those, some supporter sees with supporter_min_points or more
-  std::array<std::uint64_t, kActorClassCount> samples_by_class{};
-  std::array<std::uint64_t, kActorClassCount> covered_by_class{};
+// One population's counts: samples, the ego blind to them, and of those, seen by a supporter.
+struct OcclusionTally {
+  std::uint64_t samples = 0;
+  std::uint64_t ego_blind = 0;
+  std::uint64_t covered = 0;
 
-  [[nodiscard]] double occluded_share() const noexcept {
+  void count(bool blind, bool seen_by_supporter) noexcept {
+    ++samples;
+    ego_blind += blind ? 1 : 0;
+    covered += blind && seen_by_supporter ? 1 : 0;
+  }
+  [[nodiscard]] double share() const noexcept {
     return samples ? static_cast<double>(covered) / static_cast<double>(samples) : 0.0;
   }
+  OcclusionTally& operator+=(const OcclusionTally& o) noexcept;
+};
+
+// Who a sample is: the ego's fellow agents, the scenario's event road users, or the
+// background traffic. The split says which part of a scene makes (or fails to make) occlusion;
+// supporters are tallied for that alone and are not in the share (they are not actors).
+enum class OcclusionRole : std::uint8_t { kSupporter, kEvent, kBackground };
+inline constexpr std::size_t kOcclusionRoleCount = 3;
+[[nodiscard]] std::string_view to_string(OcclusionRole role) noexcept;
+
+// Distance along the route ahead in equal bands of OcclusionRule::ahead_m (0-10-20-30 m).
+inline constexpr std::size_t kOcclusionDistanceBands = 3;
+
+struct OcclusionStats {
+  std::uint64_t frames = 0;            // sensed frames with the ego's sweep
+  // (frame, actor) pairs near the route ahead; ego blind: fewer than ego_max_points;
+  // covered: of those, some supporter sees with supporter_min_points or more.
+  OcclusionTally all;
+  std::array<OcclusionTally, kActorClassCount> by_class{};
+  std::array<OcclusionTally, kOcclusionRoleCount> by_role{};
+  std::array<OcclusionTally, kOcclusionDistanceBands> by_distance{};
+
+  [[nodiscard]] double occluded_share() const noexcept { return all.share(); }
   OcclusionStats& operator+=(const OcclusionStats& o) noexcept;
 };
 
