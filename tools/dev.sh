@@ -41,8 +41,10 @@ run_tests() {
 # CAN and V2X. The kernels, the perception graph and the SIL are single-threaded, and ASan
 # runs their tests; building them under TSan too took 7 of the 68 minutes of a fresh
 # `tools/dev.sh test` on a 2-core host. Each test here is an executable of the same name.
+# The DDS tests are in-process (two links, or a link and a secure peer process) and reach
+# dds_link.cpp with Cyclone's own threads running.
 tsan_tests=(platform_unit_tests platform_concurrency_tests runtime_unit_tests cycle_tests drivers_unit_tests
-  can_unit_tests can_socketcan_tests v2x_unit_tests sanitizer_canary)
+  can_unit_tests can_socketcan_tests v2x_unit_tests v2x_dds_tests v2x_security_tests sanitizer_canary)
 
 build_tsan_tests() {
   step "build: tsan (${tsan_tests[*]})"
