@@ -1,5 +1,6 @@
 #include "s2d/sim_harness/frame_render.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -30,19 +31,29 @@ void draw_outline(Canvas& canvas, const Box3& box, Rgb colour, double grow) {
   canvas.draw_polyline(c, colour, 0.0, true);
 }
 
+// Outlines the road users the ego is blind to, by what the frame's sweeps counted on them.
+void draw_hidden_outlines(Canvas& c, const SensedFrame& frame, int ego, const OcclusionRule& rule, const Palette& palette) {
+  const AgentSweep* mine = frame.sweep_of(ego);
+  if (!mine) return;
+  for (std::size_t j = 0; j < frame.objects.size(); ++j) {
+    const ObjectState& o = frame.objects[j];
+    if ((o.agent && o.agent_index == ego) || o.parked || !rule.ego_blind(mine->object_hits[j])) continue;
+    std::uint32_t best = 0;
+    for (const AgentSweep& s : frame.sweeps)
+      if (s.agent != ego) best = std::max(best, s.object_hits[j]);
+    Box3 b = o.box;
+    b.length += 1.2;
+    b.width += 1.2;
+    c.draw_polyline(b.corners(), rule.supporter_sees(best) ? palette.hidden_covered : palette.hidden_from_all, 0.25, true);
+  }
+}
+
 }  // namespace
 
-platform::Expected<void, InitError> render_frame_png(const FrameView& view, const std::string& path,
-                                                     const FrameRenderOptions& options) {
+void draw_frame(Canvas& c, const FrameView& view, const FrameRenderOptions& options) {
   const World& w = view.scenario.world;
   const Palette palette;
   const int ego = view.scenario.ego;
-  const Pose2 at = w.agent(ego).sensor_pose();
-  const Vec2 centre = at.to_parent({0.25 * options.view_m, 0.0});
-  const double half = 0.5 * options.view_m;
-  auto canvas = Canvas::create({{centre.x - half, centre.y - half}, {centre.x + half, centre.y + half}}, options.metres_per_pixel);
-  if (!canvas) return platform::unexpected(canvas.error());
-  Canvas& c = *canvas;
   draw_roads(c, w.network(), palette);
   for (const StaticObstacle& o : w.obstacles()) draw_obstacle(c, o, palette);
   c.draw_polyline(view.scenario.route.polyline, palette.route, 0.4);
@@ -53,6 +64,7 @@ platform::Expected<void, InitError> render_frame_png(const FrameView& view, cons
     c.draw_box(o.box, class_colour(o.cls, palette));
     if (o.event) draw_outline(c, o.box, {255, 255, 255}, 0.6);
   }
+  if (view.frame) draw_hidden_outlines(c, *view.frame, ego, options.occlusion, palette);
   for (const Agent& a : w.agents()) {
     if (!a.active) continue;
     if (a.is_vehicle()) {
@@ -85,7 +97,18 @@ platform::Expected<void, InitError> render_frame_png(const FrameView& view, cons
   std::snprintf(caption, sizeof caption, "%s  t %.1f s  %.1f m/s  %s", view.scenario.spec.name.c_str(), w.time_s(),
                 w.agent(ego).state.speed_m_s, std::string(to_string(view.ego_plan.reason)).c_str());
   c.draw_text({8.0, 20.0}, caption, {255, 255, 255}, 0.55);
-  return c.write_png(path);
+  if (view.frame) c.draw_text({8.0, 40.0}, "red: hidden from the ego, seen by a supporter; grey: hidden from all", {255, 255, 255}, 0.45);
+}
+
+platform::Expected<void, InitError> render_frame_png(const FrameView& view, const std::string& path,
+                                                     const FrameRenderOptions& options) {
+  const Pose2 at = view.scenario.world.agent(view.scenario.ego).sensor_pose();
+  const Vec2 centre = at.to_parent({0.25 * options.view_m, 0.0});
+  const double half = 0.5 * options.view_m;
+  auto canvas = Canvas::create({{centre.x - half, centre.y - half}, {centre.x + half, centre.y + half}}, options.metres_per_pixel);
+  if (!canvas) return platform::unexpected(canvas.error());
+  draw_frame(*canvas, view, options);
+  return canvas->write_png(path);
 }
 
 }  // namespace s2d::sim

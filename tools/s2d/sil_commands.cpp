@@ -195,7 +195,9 @@ int sil_run(int argc, const char* const* argv) {
       if (frame % render_every != 0 || !render_problem.empty()) return;
       char name[64];
       std::snprintf(name, sizeof name, "/frame_%05llu.png", static_cast<unsigned long long>(frame));
-      auto ok = sim::render_frame_png(view, render_dir + name);
+      sim::FrameRenderOptions picture;
+      picture.occlusion = options.occlusion;
+      auto ok = sim::render_frame_png(view, render_dir + name, picture);
       if (!ok) render_problem = ok.error().message;
       ++pictures;
     };

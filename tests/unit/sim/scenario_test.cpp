@@ -7,6 +7,8 @@
 #include <set>
 
 #include "s2d/sim_harness/dataset_recorder.hpp"
+#include "s2d/sim_harness/frame_render.hpp"
+#include "s2d/sim_harness/render.hpp"
 #include "s2d/sim_harness/scenario.hpp"
 #include "s2d/sim_harness/suite.hpp"
 #include "test_paths.hpp"
@@ -181,6 +183,47 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
   count_occlusion(f, sc->ego, track, OcclusionRule{}, none);
   EXPECT_EQ(none.frames, 0u);
   EXPECT_EQ(none.all.samples, 0u);
+}
+
+// The frame picture outlines, by the same rule, the road users the ego is blind to: red when
+// a supporter sees them, grey when no agent does; those the ego sees get no outline.
+TEST(Occlusion, FramePictureOutlinesWhatTheEgoIsBlindTo) {
+  auto sc = build_scenario(sil_town(), scenario_route(*sil_town(), ScenarioKind::kPedestrianCrossing, 3), quiet_world(),
+                           TrafficDensity{});
+  ASSERT_TRUE(sc.has_value());
+  const RouteTrack& track = sc->world.agent(sc->ego).track;
+  SensedFrame f;
+  const auto add = [&](double ahead, double left) {
+    const Vec2 p = track.point_at(track.progress + ahead);
+    const double h = track.heading_at(track.progress + ahead);
+    ObjectState o;
+    o.cls = ActorClass::kPedestrian;
+    o.box = Box3{{p.x - left * std::sin(h), p.y + left * std::cos(h), 0.0}, 0.0, 0.4, 0.5, 1.7};
+    f.objects.push_back(o);
+  };
+  add(20.0, 6.0);   // 0: hidden from the ego, a supporter sees it
+  add(20.0, -6.0);  // 1: hidden from every agent
+  add(28.0, 6.0);   // 2: the ego sees it
+  AgentSweep ego;
+  ego.agent = sc->ego;
+  ego.object_hits = {0, 0, 40};
+  AgentSweep supporter;
+  supporter.agent = sc->ego + 1;
+  supporter.object_hits = {30, 3, 30};
+  f.sweeps = {ego, supporter};
+
+  const Vec2 centre = track.point_at(track.progress + 20.0);
+  auto canvas = Canvas::create({{centre.x - 30.0, centre.y - 30.0}, {centre.x + 30.0, centre.y + 30.0}}, 0.1);
+  ASSERT_TRUE(canvas.has_value());
+  const ExpertOutput plan;
+  draw_frame(*canvas, FrameView{*sc, plan, &f});
+  // The outline runs round the box grown by 1.2 m: 0.6 m beyond its east face (yaw 0).
+  const auto outline = [&](std::size_t j) { return canvas->pixel_at(f.objects[j].box.pose.to_parent({0.2 + 0.6, 0.0})); };
+  const Palette palette;
+  EXPECT_EQ(outline(0), palette.hidden_covered);
+  EXPECT_EQ(outline(1), palette.hidden_from_all);
+  EXPECT_NE(outline(2), palette.hidden_covered);
+  EXPECT_NE(outline(2), palette.hidden_from_all);
 }
 
 // Parked cars and trucks are ground truth (vehicles at rest), and the LiDAR counts line up

@@ -47,6 +47,10 @@ struct Palette {
   Rgb points{255, 255, 255};
   Rgb route{60, 160, 255};
   Rgb waypoints{255, 60, 255};
+  // Outlines by the occlusion rule: hidden from the ego but seen by a supporter (what only
+  // collaboration finds), and hidden from every agent.
+  Rgb hidden_covered{255, 0, 0};
+  Rgb hidden_from_all{120, 120, 120};
 };
 
 class Canvas {
