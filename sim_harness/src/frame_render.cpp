@@ -1,6 +1,5 @@
 #include "s2d/sim_harness/frame_render.hpp"
 
-#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -38,13 +37,11 @@ void draw_hidden_outlines(Canvas& c, const SensedFrame& frame, int ego, const Oc
   for (std::size_t j = 0; j < frame.objects.size(); ++j) {
     const ObjectState& o = frame.objects[j];
     if ((o.agent && o.agent_index == ego) || o.parked || !rule.ego_blind(mine->object_hits[j])) continue;
-    std::uint32_t best = 0;
-    for (const AgentSweep& s : frame.sweeps)
-      if (s.agent != ego) best = std::max(best, s.object_hits[j]);
     Box3 b = o.box;
     b.length += 1.2;
     b.width += 1.2;
-    c.draw_polyline(b.corners(), rule.supporter_sees(best) ? palette.hidden_covered : palette.hidden_from_all, 0.25, true);
+    const bool covered = rule.supporter_sees(frame.most_hits_but(ego, j));
+    c.draw_polyline(b.corners(), covered ? palette.hidden_covered : palette.hidden_from_all, 0.25, true);
   }
 }
 

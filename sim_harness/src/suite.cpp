@@ -176,10 +176,7 @@ void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track,
     const std::optional<double> ahead = ahead_along_route(track, o.box.pose.position(), rule);
     if (!ahead) continue;
     const bool blind = rule.ego_blind(mine->object_hits[j]);
-    std::uint32_t best = 0;
-    for (const AgentSweep& s : frame.sweeps)
-      if (s.agent != ego) best = std::max(best, s.object_hits[j]);
-    const bool seen = rule.supporter_sees(best);
+    const bool seen = rule.supporter_sees(frame.most_hits_but(ego, j));
     const OcclusionRole role = role_of(o);
     stats.by_role[static_cast<std::size_t>(role)].count(blind, seen);
     if (role == OcclusionRole::kSupporter) continue;

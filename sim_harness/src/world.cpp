@@ -149,6 +149,13 @@ const AgentSweep* SensedFrame::sweep_of(int agent) const noexcept {
   return nullptr;
 }
 
+std::uint32_t SensedFrame::most_hits_but(int agent, std::size_t object) const noexcept {
+  std::uint32_t best = 0;
+  for (const AgentSweep& s : sweeps)
+    if (s.agent != agent) best = std::max(best, s.object_hits[object]);
+  return best;
+}
+
 // ---- private parts -----------------------------------------------------------------------
 
 struct World::Mover {

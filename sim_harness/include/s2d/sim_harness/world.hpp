@@ -119,6 +119,9 @@ struct SensedFrame {
   std::vector<AgentSweep> sweeps;    // only the agents swept this frame
 
   [[nodiscard]] const AgentSweep* sweep_of(int agent) const noexcept;
+  // The most points that any swept agent but `agent` has on objects[object]: how well the
+  // best placed of the others sees it.
+  [[nodiscard]] std::uint32_t most_hits_but(int agent, std::size_t object) const noexcept;
 };
 
 struct SensingConfig {
