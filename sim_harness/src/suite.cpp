@@ -63,7 +63,7 @@ json occlusion_json(const OcclusionStats& o, const OcclusionRule& rule) {
   for (std::size_t r = 0; r < kOcclusionRoleCount; ++r)
     by_role[std::string(to_string(static_cast<OcclusionRole>(r)))] = tally_json(o.by_role[r]);
   json by_distance = json::array();
-  const double band = rule.ahead_m / static_cast<double>(kOcclusionDistanceBands);
+  const double band = rule.band_width_m();
   for (std::size_t b = 0; b < kOcclusionDistanceBands; ++b) {
     json t = tally_json(o.by_distance[b]);
     t["from_m"] = band * static_cast<double>(b);
@@ -176,7 +176,7 @@ void count_occlusion(const SensedFrame& frame, int ego, const RouteTrack& track,
     const std::optional<double> ahead = ahead_along_route(track, o.box.pose.position(), rule);
     if (!ahead) continue;
     const bool blind = rule.ego_blind(mine->object_hits[j]);
-    const bool seen = rule.supporter_sees(frame.most_hits_but(ego, j));
+    const bool seen = blind && rule.supporter_sees(frame.most_hits_but(ego, j));
     const OcclusionRole role = role_of(o);
     stats.by_role[static_cast<std::size_t>(role)].count(blind, seen);
     if (role == OcclusionRole::kSupporter) continue;

@@ -106,7 +106,7 @@ void print_occlusion(std::FILE* out, const sim::OcclusionStats& o, const sim::Oc
   for (std::size_t c = 0; c < sim::kActorClassCount; ++c)
     print_occlusion_row(out, sim::to_string(static_cast<sim::ActorClass>(c)), o.by_class[c], o.all.samples);
   for (std::size_t b = 0; b < sim::kOcclusionDistanceBands; ++b) {
-    const double width = rule.ahead_m / static_cast<double>(sim::kOcclusionDistanceBands);
+    const double width = rule.band_width_m();
     char band[48];
     std::snprintf(band, sizeof band, "%.0f-%.0f m ahead", width * static_cast<double>(b), width * static_cast<double>(b + 1));
     print_occlusion_row(out, band, o.by_distance[b], o.all.samples);

@@ -100,6 +100,14 @@ TEST(Scenario, TheSuiteIsDeterministicWithEveryKindInTurn) {
   EXPECT_TRUE(differs) << "another suite seed gives other routes";
 }
 
+void expect_tally(const OcclusionTally& t, std::uint64_t samples, std::uint64_t blind, std::uint64_t covered,
+                  const char* what) {
+  SCOPED_TRACE(what);
+  EXPECT_EQ(t.samples, samples);
+  EXPECT_EQ(t.ego_blind, blind);
+  EXPECT_EQ(t.covered, covered);
+}
+
 // A hand-made frame on a real route: which objects count, and which the ego misses while a
 // supporter sees them.
 TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
@@ -150,32 +158,20 @@ TEST(Occlusion, CountsOnlyObjectsNearTheRouteAheadAndNeedsASupporter) {
   count_occlusion(f, sc->ego, track, OcclusionRule{}, stats);
   EXPECT_EQ(stats.frames, 1u);
   // The supporter (8) is tallied by role only: the share is of actors.
-  EXPECT_EQ(stats.all.samples, 4u);
-  EXPECT_EQ(stats.all.ego_blind, 3u);
-  EXPECT_EQ(stats.all.covered, 2u);
+  expect_tally(stats.all, 4, 3, 2, "all");
   EXPECT_NEAR(stats.occluded_share(), 2.0 / 4.0, 1e-12);
   const auto cls = [&](ActorClass c) { return stats.by_class[static_cast<std::size_t>(c)]; };
-  EXPECT_EQ(cls(ActorClass::kPedestrian).samples, 1u);
-  EXPECT_EQ(cls(ActorClass::kPedestrian).covered, 1u);
-  EXPECT_EQ(cls(ActorClass::kBicycle).samples, 2u);
-  EXPECT_EQ(cls(ActorClass::kBicycle).ego_blind, 2u);
-  EXPECT_EQ(cls(ActorClass::kBicycle).covered, 1u);
-  EXPECT_EQ(cls(ActorClass::kVehicle).samples, 1u);
-  EXPECT_EQ(cls(ActorClass::kVehicle).ego_blind, 0u);
+  expect_tally(cls(ActorClass::kPedestrian), 1, 1, 1, "pedestrians");
+  expect_tally(cls(ActorClass::kBicycle), 2, 2, 1, "bicycles");
+  expect_tally(cls(ActorClass::kVehicle), 1, 0, 0, "vehicles");
   const auto role = [&](OcclusionRole r) { return stats.by_role[static_cast<std::size_t>(r)]; };
-  EXPECT_EQ(role(OcclusionRole::kBackground).samples, 3u);
-  EXPECT_EQ(role(OcclusionRole::kBackground).covered, 1u);
-  EXPECT_EQ(role(OcclusionRole::kEvent).samples, 1u);
-  EXPECT_EQ(role(OcclusionRole::kEvent).covered, 1u);
-  EXPECT_EQ(role(OcclusionRole::kSupporter).samples, 1u);
-  EXPECT_EQ(role(OcclusionRole::kSupporter).ego_blind, 0u);
+  expect_tally(role(OcclusionRole::kBackground), 3, 2, 1, "background");
+  expect_tally(role(OcclusionRole::kEvent), 1, 1, 1, "event");
+  expect_tally(role(OcclusionRole::kSupporter), 1, 0, 0, "supporter");
   // By distance ahead, in thirds of the 30 m window: 5 m; 12 m; 22 and 25 m.
-  EXPECT_EQ(stats.by_distance[0].samples, 1u);
-  EXPECT_EQ(stats.by_distance[0].covered, 1u);
-  EXPECT_EQ(stats.by_distance[1].samples, 1u);
-  EXPECT_EQ(stats.by_distance[1].ego_blind, 0u);
-  EXPECT_EQ(stats.by_distance[2].samples, 2u);
-  EXPECT_EQ(stats.by_distance[2].covered, 1u);
+  expect_tally(stats.by_distance[0], 1, 1, 1, "0-10 m");
+  expect_tally(stats.by_distance[1], 1, 0, 0, "10-20 m");
+  expect_tally(stats.by_distance[2], 2, 2, 1, "20-30 m");
 
   // Without the ego's sweep the frame says nothing.
   f.sweeps = {supporter};

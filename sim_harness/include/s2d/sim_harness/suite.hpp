@@ -39,6 +39,9 @@ enum class EgoDriver : std::uint8_t { kExpert, kExpertThroughCan };
 [[nodiscard]] std::string_view to_string(RulesPreset preset) noexcept;
 [[nodiscard]] RouteRules rules_of(RulesPreset preset) noexcept;
 
+// Distance along the route ahead in equal bands of OcclusionRule::ahead_m (0-10-20-30 m).
+inline constexpr std::size_t kOcclusionDistanceBands = 3;
+
 struct OcclusionRule {
   double ahead_m = 30.0;
   double lateral_m = 8.0;
@@ -49,6 +52,7 @@ struct OcclusionRule {
   [[nodiscard]] bool supporter_sees(std::uint32_t best_other_points) const noexcept {
     return best_other_points >= supporter_min_points;
   }
+  [[nodiscard]] double band_width_m() const noexcept { return ahead_m / static_cast<double>(kOcclusionDistanceBands); }
   // Hidden from the ego, and seen by another agent: what only collaboration can find.
   [[nodiscard]] bool occluded(std::uint32_t ego_points, std::uint32_t best_other_points) const noexcept {
     return ego_blind(ego_points) && supporter_sees(best_other_points);
@@ -78,9 +82,6 @@ struct OcclusionTally {
 enum class OcclusionRole : std::uint8_t { kSupporter, kEvent, kBackground };
 inline constexpr std::size_t kOcclusionRoleCount = 3;
 [[nodiscard]] std::string_view to_string(OcclusionRole role) noexcept;
-
-// Distance along the route ahead in equal bands of OcclusionRule::ahead_m (0-10-20-30 m).
-inline constexpr std::size_t kOcclusionDistanceBands = 3;
 
 struct OcclusionStats {
   std::uint64_t frames = 0;            // sensed frames with the ego's sweep
