@@ -54,6 +54,9 @@ set_tests_properties(perception_eval_cli PROPERTIES LABELS "perception;cli")
 # The training mirror's warp against the C++ convention (tools/train/test_fusion_warp.py).
 add_test(NAME perception_fusion_warp_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_fusion_warp.py)
 set_tests_properties(perception_fusion_warp_mirror PROPERTIES LABELS "perception;parity")
+# Growing a trained detector by a backbone block starts from the same outputs (tools/train/test_grow.py).
+add_test(NAME perception_grow_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_grow.py)
+set_tests_properties(perception_grow_mirror PROPERTIES LABELS "perception")
 add_test(NAME perception_kitti_shared_data
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/perception/kitti_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(perception_kitti_shared_data PROPERTIES LABELS "perception;cli" SKIP_RETURN_CODE 77)

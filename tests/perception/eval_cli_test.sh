@@ -63,12 +63,13 @@ assert abs(w["log2_bytes"] - math.log2(w["bytes_per_frame"])) < 1e-9
 assert r["late"]["mean_delay_frames"] == 3.0, r["late"]["mean_delay_frames"]
 assert r["full"]["messages"] > 0 and r["full"]["late_messages"] == 0 and r["full"]["rejected_messages"] == 0
 # The committed detector is a detector (random weights score 0 here): a floor well under what
-# it measures (vehicle AP@0.5 0.76 on the vehicles the ego sees well, pedestrian AP@0.5 0.57).
+# it measures (vehicle AP@0.5 0.78 on the vehicles the ego sees well, pedestrian AP@0.5 0.58;
+# weights of 2026-12-21).
 assert r["none"]["ego_visible_20"]["ap"]["vehicle"]["0.5"] >= 0.5, r["none"]["ego_visible_20"]["ap"]["vehicle"]
 assert r["none"]["ap"]["pedestrian"]["0.5"] >= 0.4, r["none"]["ap"]["pedestrian"]
 # The committed attention fusion uses what supporters see: with ideal communication it finds
 # boxes hidden from the ego (the ego alone: none) and lifts the composite AP, floors well under
-# what it measures (hidden 0.38, composite 0.31 -> 0.67 on these 12 frames).
+# what it measures (hidden 0.44, composite 0.35 -> 0.77 on these 12 frames).
 ideal = json.load(open(os.path.join(work, "ideal.json")))
 assert (r["none"]["occluded"]["composite_ap"] or 0.0) <= 0.05, r["none"]["occluded"]
 assert ideal["occluded"]["composite_ap"] >= 0.15, ideal["occluded"]

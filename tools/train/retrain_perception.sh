@@ -3,17 +3,19 @@
 # from nothing but the SIL harness, with the settings that made them:
 #   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
-#   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame;
+#   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame:
+#      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second;
 #   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
 #      frozen detector, every 6th frame, latency 0-600 ms and pose noise;
 #   4. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# About 60 minutes on 2 cores (datasets ~1.5, the detector ~40, the fusion ~6, the evaluation
-# ~11; measured 2026-12-20 except the detector, timed one epoch of twelve). On a slower host
-# (AMD EPYC family 23, AVX2 only; 2026-12-21) one detector epoch took 11.7 minutes, so the
-# detector alone takes 2.3 hours there. Both stages
-# checkpoint every epoch, and running this again continues where it stopped (datasets and
-# stages already written are kept).
+# About 70 minutes on 2 cores of the host of 2026-12-20 (datasets ~1.5, the detector ~40 for
+# its first 12 epochs and ~11 for the grown 3 (estimated from the 12), the fusion ~6, the
+# evaluation ~11): training alone about 60. On a slower host (AMD EPYC family 23, AVX2 only;
+# 2026-12-21) a detector epoch took 9.6 minutes with the grown backbone (11.7 for the first
+# kind beside other work) and a fusion epoch 4.9, so the whole recipe takes about 3 hours
+# there. Every stage checkpoints every epoch, and running this again continues where it
+# stopped (datasets and stages already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -36,10 +38,19 @@ dataset train1 1 2500
 dataset val2 2 600
 
 resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
+# The detector in two steps, as the committed weights were made: 12 epochs with one extra
+# stride-2 block, then grown by the profile's second one (starting as the identity, so the
+# grown detector starts where the first left off) and trained on for 3 epochs.
+shallow="$work/detector_blocks1"
+if [ ! -f "$shallow/perception_default.safetensors" ]; then
+  $train --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 12 --batch 4 --lr 2e-3 \
+    --seed 1 --down-blocks 1 --note "ego detector, every agent's sweeps" $(resume "$shallow")
+fi
 detector="$work/detector"
 if [ ! -f "$detector/perception_default.safetensors" ]; then
-  $train --train "$work/train1" --val "$work/val2" --every 10 --out "$detector" --epochs 12 --batch 4 --lr 2e-3 \
-    --seed 1 --note "ego detector, every agent's sweeps" $(resume "$detector")
+  $train --init "$shallow/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
+    --out "$detector" --epochs 3 --batch 4 --lr 5e-4 --seed 1 \
+    --note "ego detector grown by a second extra stride-2 block (identity at start), trained on" $(resume "$detector")
 fi
 fusion="$work/fusion"
 if [ ! -f "$fusion/perception_default.safetensors" ]; then

@@ -38,12 +38,12 @@ BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
 # metadata names another profile; shapes are checked tensor by tensor).
 _DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
                 cell=0.25, sensor_height=1.8, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
-                feature_channels=32, down_channels=64, down_blocks=1, head_channels=32, attention_heads=1,
+                feature_channels=32, down_channels=64, down_blocks=2, head_channels=32, attention_heads=1,
                 attention_projections="query", attention_confidence=False, ffn_channels=64, max_candidates=256,
                 max_detections=128, min_score=0.1, nms_iou=0.1)
 PROFILES = {
     "default": _DEFAULT,
-    "paper": dict(_DEFAULT, name="paper", cell=0.125, max_pillars=40000, pillar_channels=64, feature_channels=64,
+    "paper": dict(_DEFAULT, name="paper", cell=0.125, down_blocks=1, max_pillars=40000, pillar_channels=64, feature_channels=64,
                   down_channels=128, head_channels=64, attention_projections="all", attention_confidence=True,
                   ffn_channels=128),
 }
@@ -382,6 +382,50 @@ def export_safetensors(model, path, metadata=None):
             "format": "s2d perception weights v1"}
     meta.update(metadata or {})
     s2d_safetensors.save(path, state_tensors(model), meta)
+
+
+def identity_conv_bn(block):
+    """A ConvBnRelu that passes its input through: the centre tap the identity, batch-norm
+    neutral. Exact on what it is given after a ReLU (x >= 0), so a network grown by such a
+    block computes what it did before the block was added."""
+    with torch.no_grad():
+        w = block.conv.weight
+        w.zero_()
+        k = w.shape[2] // 2
+        for c in range(min(w.shape[0], w.shape[1])):
+            w[c, c, k, k] = 1.0
+        block.bn.weight.fill_(1.0)
+        block.bn.bias.zero_()
+        block.bn.running_mean.zero_()
+        block.bn.running_var.fill_(1.0 - BN_EPS)  # (var + eps) = 1
+
+
+def grow_from_safetensors(path, profile):
+    """A model of `profile` that starts from the weights of `path`, written for the same profile
+    with fewer backbone blocks: every tensor of the file is taken as it is, and the blocks the
+    file lacks (backbone.down{k}) start as identities, so the grown model's outputs equal the
+    file's. -> (model, names of the grown blocks)."""
+    tensors, metadata = s2d_safetensors.load(path)
+    if metadata.get("profile") != profile["name"]:
+        raise ValueError(f"{path}: weights are for profile {metadata.get('profile')!r}, not {profile['name']!r}")
+    model = PerceptionModel(profile)
+    state = model.state_dict()
+    grown = sorted({key.split(".")[1] for key in state
+                    if key.startswith("backbone.down") and not key.endswith("num_batches_tracked") and key not in tensors})
+    for name in grown:
+        identity_conv_bn(getattr(model.backbone, name))
+    state = model.state_dict()
+    for key in state:
+        if key.endswith("num_batches_tracked") or any(key.startswith(f"backbone.{g}.") for g in grown):
+            continue
+        if key not in tensors:
+            raise ValueError(f"{path}: missing tensor {key} (only backbone blocks can be grown)")
+        dtype, shape, data = tensors[key]
+        if dtype != "F32" or list(shape) != list(state[key].shape):
+            raise ValueError(f"{path}: {key} is {dtype} {shape}, expected F32 {list(state[key].shape)}")
+        state[key] = torch.frombuffer(bytearray(data), dtype=torch.float32).reshape(shape)
+    model.load_state_dict(state)
+    return model, grown
 
 
 def load_safetensors(path, profile=None):

@@ -50,6 +50,7 @@ import json
 import math
 import os
 import random
+import re
 import struct
 import sys
 import time
@@ -436,12 +437,28 @@ def _write_card(out, card, lines):
         f.write("\n".join(lines))
 
 
-def write_model_card(out, args, profile, train, val, history, weights_name):
+def _started_from_text(stage):
+    """How a detector stage that began from earlier weights began, for the cards' prose."""
+    start = stage.get("started_from")
+    if not start:
+        return ""
+    grown = start.get("grown_by") or []
+    return (f", starting from a detector trained for {start.get('epochs')} epoch(s) (seed {start.get('seed')}) on "
+            + _sources_text((start.get("data") or {}).get("train", []))
+            + (f" with {start.get('down_blocks')} extra block(s) at stride 2" if start.get("down_blocks") is not None else "")
+            + (f", grown by {', '.join(grown)} (starting as identity)" if grown else "")
+            + _started_from_text(start))
+
+
+def write_model_card(out, args, profile, train, val, history, weights_name, started_from=None):
     """The card of a detector-stage run (stage 1 of 2)."""
     stage = {"stage": "detector", "trained": "encoder + decoder (ego detector)", "epochs": len(history),
              "batch": args.batch, "lr": args.lr, "seed": args.seed, "agents": args.agents,
+             "down_blocks": profile["down_blocks"],
              "data": {"train": train.sources, "val": val.sources if val else []},
              "last_epoch": history[-1] if history else None}
+    if started_from:
+        stage["started_from"] = started_from
     card = {
         "model": MODEL,
         "profile": profile,
@@ -459,7 +476,8 @@ def write_model_card(out, args, profile, train, val, history, weights_name):
     lines = [f"# Model card: s2d perception, profile `{profile['name']}`", "",
              f"- Weights: `{weights_name}` (safetensors; metadata names the profile)",
              f"- Training: {len(history)} epochs, batch {args.batch}, Adam lr {args.lr}, seed {args.seed};"
-             " ego detector only (stage 1 of 2), the fusion layer is untrained",
+             " ego detector only (stage 1 of 2)" + _started_from_text(stage)
+             + ("; the fusion layer is carried from the start weights" if started_from else "; the fusion layer is untrained"),
              "- Data: " + _sources_text(train.sources),
              "- Held out: " + (_sources_text(val.sources) if val else "none"),
              f"- Last epoch: {json.dumps(last)}",
@@ -474,6 +492,9 @@ def detector_stage_of(init, metadata):
     losses from the model card beside it when that card describes this file."""
     path = os.path.abspath(init)
     stage = {"stage": "detector", "weights": path}
+    blocks = re.search(r"\bblocks (\d+)\b", metadata.get("geometry", ""))
+    if blocks:
+        stage["down_blocks"] = int(blocks.group(1))
     if "detector" in metadata:
         stage.update(json.loads(metadata["detector"]))
         stage["weights"] = path
@@ -482,6 +503,8 @@ def detector_stage_of(init, metadata):
         stage.update({"trained": "encoder + decoder (ego detector)", "epochs": int(metadata["epochs"]),
                       "seed": int(metadata["seed"]), "data": {"train": json.loads(metadata["train"])},
                       "note": metadata.get("note", "")})
+        if "started_from" in metadata:
+            stage["started_from"] = json.loads(metadata["started_from"])
     else:
         stage.update({"trained": "unknown: the init weights carry no detector-run metadata (train, epochs, seed)",
                       "note": metadata.get("note", "")})
@@ -511,6 +534,7 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
         first = (f"Stage 1 (detector): encoder + decoder trained as the ego detector for {detector.get('epochs')} "
                  f"epoch(s) (seed {detector.get('seed')}) on "
                  + _sources_text((detector.get("data") or {}).get("train", []))
+                 + _started_from_text(detector)
                  + (f" (its note: {detector['note']})" if detector.get("note") else ""))
     second = (f"Stage 2 (fusion): the fusion layer{' and the decoder' if args.finetune_decoder else ''} trained for {len(history)} epoch(s) (Adam lr {fusion['lr']}, batch "
               f"{fusion['batch']}, seed {fusion['seed']}) on {_sources_text(fusion['data']['train'])}; encoder frozen, "
@@ -575,7 +599,14 @@ def cosine_lr(optimiser, lr, epoch, epochs):
 
 
 def train_detector(args, profile):
-    model = sp.PerceptionModel(profile)
+    if args.down_blocks is not None:
+        profile = dict(profile, down_blocks=args.down_blocks)
+    model, grown, started_from = sp.PerceptionModel(profile), [], None
+    if args.init:
+        model, grown = sp.grow_from_safetensors(args.init, profile)
+        started_from = detector_stage_of(args.init, sp.s2d_safetensors.load(args.init)[1])
+        started_from["grown_by"] = grown
+        tqdm.write(f"starting from {args.init}" + (f"; grown by {', '.join(grown)} (identity)" if grown else ""))
     optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
     history, first_epoch = [], 0
     checkpoint = os.path.join(args.out, "checkpoint.pt")
@@ -604,8 +635,9 @@ def train_detector(args, profile):
     weights_name = f"perception_{profile['name']}.safetensors"
     sp.export_safetensors(model, os.path.join(args.out, weights_name),
                           {"stage": "detector", "epochs": str(len(history)), "seed": str(args.seed),
-                           "train": json.dumps(train.sources), "note": args.note or "trained by train_perception.py"})
-    write_model_card(args.out, args, profile, train, val, history, weights_name)
+                           "train": json.dumps(train.sources), "note": args.note or "trained by train_perception.py",
+                           **({"started_from": json.dumps(started_from)} if started_from else {})})
+    write_model_card(args.out, args, profile, train, val, history, weights_name, started_from)
     print(json.dumps({"out": args.out, "epochs": len(history), "last": history[-1] if history else None}))
 
 
@@ -703,7 +735,12 @@ def main():
     ap.add_argument("--agents", default="all", choices=("all", "ego"),
                     help="detector stage: train on every agent's sweep (ego, supporter vehicles, RSUs; default) "
                          "or the ego's")
-    ap.add_argument("--init", default=None, help="fusion stage: the detector's weights (safetensors)")
+    ap.add_argument("--init", default=None,
+                    help="fusion stage: the detector's weights (safetensors); detector stage: weights to start "
+                         "from, backbone blocks they lack starting as identities")
+    ap.add_argument("--down-blocks", type=int, default=None,
+                    help="detector stage: this many extra stride-2 blocks instead of the profile's (weights to "
+                         "grow from with --init; the runtime loads only the profile's own)")
     ap.add_argument("--max-latency-frames", type=int, default=3,
                     help="fusion stage: a supporter's data is 0..L frames old (default 3: 0-600 ms at 0.2 s)")
     ap.add_argument("--pose-noise-m", type=float, default=0.2, help="fusion stage: sigma of a supporter's x, y noise")
@@ -718,8 +755,8 @@ def main():
         args.lr = 2e-3 if args.stage == "detector" else 1e-3
     if args.stage == "fusion" and not args.init:
         ap.error("--stage fusion needs --init WEIGHTS.safetensors")
-    if args.stage == "detector" and args.init:
-        ap.error("--init is for --stage fusion")
+    if args.down_blocks is not None and (args.stage != "detector" or args.down_blocks < 0):
+        ap.error("--down-blocks N (N >= 0) is for --stage detector")
     if args.max_latency_frames < 0:
         ap.error("--max-latency-frames must be >= 0")
 

@@ -32,7 +32,7 @@ constexpr PerceptionProfile make_default() {
   p.pillar_channels = 32;
   p.feature_channels = 32;
   p.down_channels = 64;
-  p.down_blocks = 1;
+  p.down_blocks = 2;
   p.head_channels = 32;
   p.attention_heads = 1;
   p.attention_projections = kernels::AttentionProjections::kQuery;

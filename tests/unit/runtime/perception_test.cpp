@@ -115,7 +115,7 @@ TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   odd.grid.x_max = 36.25F;  // 289 columns
   EXPECT_FALSE(validate(odd).has_value());
   EXPECT_EQ(profile_signature(default_profile()),
-            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1 proj q conf 0 F 64 h 1.8");
+            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 2 Hc 32 heads 1 proj q conf 0 F 64 h 1.8");
   EXPECT_EQ(profile_signature(paper),
             "grid -36 36 -12 12 -3 1 0.125 P 64 D 64 B 128 blocks 1 Hc 64 heads 1 proj 1 conf 1 F 128 h 1.8");
 }
@@ -132,8 +132,10 @@ TEST(PerceptionModel, LoadsExactlyTheSpecifiedWeights) {
 
 TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
   const PerceptionProfile p = tiny_profile();
+  // The extra tensor: a block one deeper than the profile's, as weights of a deeper backbone carry.
+  const std::string deeper = "backbone.down" + std::to_string(p.down_blocks + 1) + ".conv.weight";
   const Edit edits[] = {{Edit::kDrop, "backbone.down1.bn.running_var"}, {Edit::kReshape, "decoder.heatmap.weight"},
-                        {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, "backbone.down2.conv.weight"},
+                        {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, deeper},
                         {Edit::kProfile, "paper"}};
   for (const Edit& edit : edits) {
     auto arena = platform::Arena::create(arena_bytes_for(p));

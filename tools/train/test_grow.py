@@ -1,0 +1,74 @@
+#!/usr/bin/python3
+"""Self-check of growing a detector by a backbone block (s2d_perception.grow_from_safetensors,
+train_perception.py --stage detector --init): the grown model computes exactly what the
+file's model computed, and files that cannot be grown are refused.
+
+    /usr/bin/python3 tools/train/test_grow.py      # exit status 0 when every check passes
+"""
+
+import os
+import sys
+import tempfile
+
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import s2d_perception as sp  # noqa: E402
+
+DEFAULT = sp.PROFILES["default"]
+failures = []
+
+
+def check(name, ok, detail=""):
+    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
+    if not ok:
+        failures.append(name)
+
+
+def refuses(fn):
+    try:
+        fn()
+    except ValueError as e:
+        return str(e)
+    return None
+
+
+def heads(model, canvas):
+    with torch.no_grad():
+        return model.decoder(model.backbone(canvas))
+
+
+def main():
+    fewer = dict(DEFAULT, down_blocks=DEFAULT["down_blocks"] - 1)
+    small = sp.randomise(sp.PerceptionModel(fewer), seed=7).eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "fewer.safetensors")
+        sp.export_safetensors(small, path)
+        grown, names = sp.grow_from_safetensors(path, DEFAULT)
+        grown.eval()
+        check("the missing block is named", names == [f"down{DEFAULT['down_blocks']}"], str(names))
+
+        canvas = torch.relu(torch.randn(2, DEFAULT["pillar_channels"], 24, 40, generator=torch.Generator().manual_seed(3)))
+        for label, a, b in zip(("heatmap", "regression"), heads(small, canvas), heads(grown, canvas)):
+            err = float((a - b).abs().max())
+            check(f"grown {label} equals the file's", err == 0.0, f"max abs difference {err}")
+
+        same, none_grown = sp.grow_from_safetensors(path, fewer)
+        check("nothing grown for the file's own profile", none_grown == [], str(none_grown))
+        check("the fusion layer is carried", all(torch.equal(p, q) for p, q in
+                                                 zip(small.fusion.parameters(), grown.fusion.parameters())))
+
+        paper = refuses(lambda: sp.grow_from_safetensors(path, sp.PROFILES["paper"]))
+        check("another profile is refused", paper is not None and "profile" in paper, str(paper))
+        wider = dict(DEFAULT, head_channels=2 * DEFAULT["head_channels"])
+        shapes = refuses(lambda: sp.grow_from_safetensors(path, wider))
+        check("a tensor of another shape is refused", shapes is not None and "expected" in shapes, str(shapes))
+    if failures:
+        print(f"{len(failures)} check(s) failed: {', '.join(failures)}")
+        return 1
+    print("all checks passed")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
