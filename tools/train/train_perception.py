@@ -605,6 +605,7 @@ def train_detector(args, profile):
     if args.init:
         model, grown = sp.grow_from_safetensors(args.init, profile)
         started_from = detector_stage_of(args.init, sp.s2d_safetensors.load(args.init)[1])
+        started_from.pop("via", None)  # about that file's own fusion stage, not this run
         started_from["grown_by"] = grown
         tqdm.write(f"starting from {args.init}" + (f"; grown by {', '.join(grown)} (identity)" if grown else ""))
     optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
