@@ -21,6 +21,7 @@ the paper's Eq. 2 says 8 per class without naming them: these are CenterPoint's)
 
 import math
 import os
+import re
 import sys
 
 import torch
@@ -408,6 +409,15 @@ def grow_from_safetensors(path, profile):
     tensors, metadata = s2d_safetensors.load(path)
     if metadata.get("profile") != profile["name"]:
         raise ValueError(f"{path}: weights are for profile {metadata.get('profile')!r}, not {profile['name']!r}")
+    # Everything but the block count must be the profile's: equal tensor shapes alone would
+    # let weights for another cell size or sensor height through.
+    geometry = metadata.get("geometry", "")
+    blocks = re.search(r"\bblocks (\d+)\b", geometry)
+    if not blocks or int(blocks.group(1)) > profile["down_blocks"]:
+        raise ValueError(f"{path}: geometry {geometry!r} has no backbone to grow into {profile_signature(profile)!r}")
+    if geometry != profile_signature(dict(profile, down_blocks=int(blocks.group(1)))):
+        raise ValueError(f"{path}: geometry {geometry!r} differs from {profile_signature(profile)!r} by more than "
+                         "the backbone blocks")
     model = PerceptionModel(profile)
     state = model.state_dict()
     grown = sorted({key.split(".")[1] for key in state

@@ -62,7 +62,15 @@ def main():
         check("another profile is refused", paper is not None and "profile" in paper, str(paper))
         wider = dict(DEFAULT, head_channels=2 * DEFAULT["head_channels"])
         shapes = refuses(lambda: sp.grow_from_safetensors(path, wider))
-        check("a tensor of another shape is refused", shapes is not None and "expected" in shapes, str(shapes))
+        check("another layer width is refused", shapes is not None and "differs" in shapes, str(shapes))
+        # Same tensor shapes, another grid: only the geometry line tells them apart.
+        finer = dict(DEFAULT, sensor_height=2.0)
+        height = refuses(lambda: sp.grow_from_safetensors(path, finer))
+        check("another sensor height is refused", height is not None and "differs" in height, str(height))
+        shallower = dict(DEFAULT, down_blocks=DEFAULT["down_blocks"] - 2)
+        shrink = refuses(lambda: sp.grow_from_safetensors(path, shallower))
+        check("a file deeper than the profile is refused", shrink is not None and "no backbone to grow" in shrink,
+              str(shrink))
     if failures:
         print(f"{len(failures)} check(s) failed: {', '.join(failures)}")
         return 1
