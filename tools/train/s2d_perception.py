@@ -385,6 +385,28 @@ def export_safetensors(model, path, metadata=None):
     s2d_safetensors.save(path, state_tensors(model), meta)
 
 
+def signature_blocks(geometry):
+    """The backbone's block count in a profile_signature() line, or None."""
+    found = re.search(r"\bblocks (\d+)\b", geometry or "")
+    return int(found.group(1)) if found else None
+
+
+def _load_tensors(model, tensors, path, keep=(), missing_hint=""):
+    """Every tensor of the model's state from a loaded safetensors file, checked by name, dtype
+    and shape; those whose names start with one of `keep` stay as the model has them."""
+    state = model.state_dict()
+    for key in state:
+        if key.endswith("num_batches_tracked") or key.startswith(keep):
+            continue
+        if key not in tensors:
+            raise ValueError(f"{path}: missing tensor {key}{missing_hint}")
+        dtype, shape, data = tensors[key]
+        if dtype != "F32" or list(shape) != list(state[key].shape):
+            raise ValueError(f"{path}: {key} is {dtype} {shape}, expected F32 {list(state[key].shape)}")
+        state[key] = torch.frombuffer(bytearray(data), dtype=torch.float32).reshape(shape)
+    model.load_state_dict(state)
+
+
 def identity_conv_bn(block):
     """A ConvBnRelu that passes its input through: the centre tap the identity, batch-norm
     neutral. Exact on what it is given after a ReLU (x >= 0), so a network grown by such a
@@ -412,10 +434,10 @@ def grow_from_safetensors(path, profile):
     # Everything but the block count must be the profile's: equal tensor shapes alone would
     # let weights for another cell size or sensor height through.
     geometry = metadata.get("geometry", "")
-    blocks = re.search(r"\bblocks (\d+)\b", geometry)
-    if not blocks or int(blocks.group(1)) > profile["down_blocks"]:
+    blocks = signature_blocks(geometry)
+    if blocks is None or blocks > profile["down_blocks"]:
         raise ValueError(f"{path}: geometry {geometry!r} has no backbone to grow into {profile_signature(profile)!r}")
-    if geometry != profile_signature(dict(profile, down_blocks=int(blocks.group(1)))):
+    if geometry != profile_signature(dict(profile, down_blocks=blocks)):
         raise ValueError(f"{path}: geometry {geometry!r} differs from {profile_signature(profile)!r} by more than "
                          "the backbone blocks")
     model = PerceptionModel(profile)
@@ -424,17 +446,8 @@ def grow_from_safetensors(path, profile):
                     if key.startswith("backbone.down") and not key.endswith("num_batches_tracked") and key not in tensors})
     for name in grown:
         identity_conv_bn(getattr(model.backbone, name))
-    state = model.state_dict()
-    for key in state:
-        if key.endswith("num_batches_tracked") or any(key.startswith(f"backbone.{g}.") for g in grown):
-            continue
-        if key not in tensors:
-            raise ValueError(f"{path}: missing tensor {key} (only backbone blocks can be grown)")
-        dtype, shape, data = tensors[key]
-        if dtype != "F32" or list(shape) != list(state[key].shape):
-            raise ValueError(f"{path}: {key} is {dtype} {shape}, expected F32 {list(state[key].shape)}")
-        state[key] = torch.frombuffer(bytearray(data), dtype=torch.float32).reshape(shape)
-    model.load_state_dict(state)
+    _load_tensors(model, tensors, path, keep=tuple(f"backbone.{g}." for g in grown),
+                  missing_hint=" (only backbone blocks can be grown)")
     return model, grown
 
 
@@ -451,15 +464,5 @@ def load_safetensors(path, profile=None):
     if metadata.get("geometry") != profile_signature(profile):
         raise ValueError(f"{path}: geometry {metadata.get('geometry')!r}, profile is {profile_signature(profile)!r}")
     model = PerceptionModel(profile)
-    state = model.state_dict()
-    for key in state:
-        if key.endswith("num_batches_tracked"):
-            continue
-        if key not in tensors:
-            raise ValueError(f"{path}: missing tensor {key}")
-        dtype, shape, data = tensors[key]
-        if dtype != "F32" or list(shape) != list(state[key].shape):
-            raise ValueError(f"{path}: {key} is {dtype} {shape}, expected F32 {list(state[key].shape)}")
-        state[key] = torch.frombuffer(bytearray(data), dtype=torch.float32).reshape(shape)
-    model.load_state_dict(state)
+    _load_tensors(model, tensors, path)
     return model

@@ -53,7 +53,7 @@ def main():
             err = float((a - b).abs().max())
             check(f"grown {label} equals the file's", err == 0.0, f"max abs difference {err}")
 
-        same, none_grown = sp.grow_from_safetensors(path, fewer)
+        _, none_grown = sp.grow_from_safetensors(path, fewer)
         check("nothing grown for the file's own profile", none_grown == [], str(none_grown))
         check("the fusion layer is carried", all(torch.equal(p, q) for p, q in
                                                  zip(small.fusion.parameters(), grown.fusion.parameters())))

@@ -50,7 +50,6 @@ import json
 import math
 import os
 import random
-import re
 import struct
 import sys
 import time
@@ -492,9 +491,9 @@ def detector_stage_of(init, metadata):
     losses from the model card beside it when that card describes this file."""
     path = os.path.abspath(init)
     stage = {"stage": "detector", "weights": path}
-    blocks = re.search(r"\bblocks (\d+)\b", metadata.get("geometry", ""))
-    if blocks:
-        stage["down_blocks"] = int(blocks.group(1))
+    blocks = sp.signature_blocks(metadata.get("geometry"))
+    if blocks is not None:
+        stage["down_blocks"] = blocks
     if "detector" in metadata:
         stage.update(json.loads(metadata["detector"]))
         stage["weights"] = path
