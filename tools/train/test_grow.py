@@ -64,8 +64,8 @@ def main():
         shapes = refuses(lambda: sp.grow_from_safetensors(path, wider))
         check("another layer width is refused", shapes is not None and "differs" in shapes, str(shapes))
         # Same tensor shapes, another grid: only the geometry line tells them apart.
-        finer = dict(DEFAULT, sensor_height=2.0)
-        height = refuses(lambda: sp.grow_from_safetensors(path, finer))
+        higher = dict(DEFAULT, sensor_height=2.0)
+        height = refuses(lambda: sp.grow_from_safetensors(path, higher))
         check("another sensor height is refused", height is not None and "differs" in height, str(height))
         shallower = dict(DEFAULT, down_blocks=DEFAULT["down_blocks"] - 2)
         shrink = refuses(lambda: sp.grow_from_safetensors(path, shallower))
