@@ -379,10 +379,10 @@ class Evaluator {
     }
     const std::size_t n = static_cast<std::size_t>(supporters) + 1;
     const rp::FusionInputs inputs{static_cast<int>(n), std::span(features).first(n), std::span(confidence).first(n)};
-    const platform::Status fused =
-        config_.policy == FusionPolicy::kMax ? model_->fuse_max(inputs) : model_->fuse_attention(inputs);
+    const bool max = config_.policy == FusionPolicy::kMax;
+    const platform::Status fused = max ? model_->fuse_max(inputs) : model_->fuse_attention(inputs);
     if (!fused.is_ok()) return unexpected(InitError{std::string("fusion: ") + fused.what()});
-    if (auto s = model_->decode(model_->fused()); !s.is_ok())
+    if (auto s = max ? model_->decode(model_->fused()) : model_->decode_fused(); !s.is_ok())
       return unexpected(InitError{std::string("decode: ") + s.what()});
     detections_.assign(model_->detections().begin(), model_->detections().end());
     return {};

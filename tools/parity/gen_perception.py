@@ -9,7 +9,8 @@ tools/train/s2d_perception.py, the layout the runtime loads) and DIR/perception_
 a seeded synthetic sweep (`points`, with points outside the box, non-finite ones and a pillar
 over capacity), the ego's F, heatmap logits, regression and confidence map, and the fusion of
 the ego with 4 supporters (their F masked to the cells they send, their confidence maps as
-weights): `fused_attention` and `fused_max`. Maps are channels-last (H, W, C) as in C++.
+weights): `fused_attention` and `fused_max`, and the attention-fused map through the fused
+decoder (`fused_heatmap`, `fused_regression`). Maps are channels-last (H, W, C) as in C++.
 """
 
 import argparse
@@ -82,7 +83,7 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(1)
     profile = sp.PROFILES[args.profile]
-    model = sp.randomise(sp.PerceptionModel(profile), args.seed).eval()
+    model = sp.randomise(sp.PerceptionModel(profile, fused_decoder=True), args.seed).eval()
     g = torch.Generator().manual_seed(args.seed + 1)
     tensors = {}
 
@@ -113,7 +114,11 @@ def main():
             feats.append(f)
             confs.append(conf)
         stacked = torch.cat(feats)
-        put("fused_attention", hwc(model.fusion(stacked, torch.cat(confs))))
+        fused = model.fusion(stacked, torch.cat(confs))
+        put("fused_attention", hwc(fused))
+        fused_heat, fused_reg = model.decode_fused(fused)
+        put("fused_heatmap", hwc(fused_heat))
+        put("fused_regression", hwc(fused_reg))
         put("fused_max", hwc(sp.max_fusion(stacked)))
     os.makedirs(args.out, exist_ok=True)
     sp.export_safetensors(model, os.path.join(args.out, "perception_weights.safetensors"),

@@ -7,7 +7,9 @@
 #      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second;
 #   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
 #      frozen detector, every 6th frame, latency 0-600 ms and pose noise;
-#   4. the result and its model card copied into runtime/models/, and the card given the AP of
+#   4. the fused map's own decoder (a copy of the ego's at start), trained with the fusion
+#      layer for 4 epochs more, the ego's decoder frozen;
+#   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # About 70 minutes on 2 cores of the host of 2026-12-20 (datasets ~1.5, the detector ~40 for
 # its first 12 epochs and ~11 for the grown 3 (estimated from the 12), the fusion ~6, the
@@ -58,7 +60,13 @@ if [ ! -f "$fusion/perception_default.safetensors" ]; then
     --every 6 --out "$fusion" --epochs 4 --seed 1 \
     --note "fusion (query projection, feed-forward layer) on the frozen detector" $(resume "$fusion")
 fi
+fused="$work/fused_decoder"
+if [ ! -f "$fused/perception_default.safetensors" ]; then
+  $train --stage fusion --fused-decoder --init "$fusion/perception_default.safetensors" --train "$work/train1" \
+    --val "$work/val2" --every 6 --out "$fused" --epochs 4 --seed 1 \
+    --note "the fused map's own decoder (from the ego's) trained with the fusion layer" $(resume "$fused")
+fi
 models="$src/runtime/models"
-cp "$fusion/perception_default.safetensors" "$fusion/model_card.json" "$fusion/model_card.md" "$models/"
+cp "$fused/perception_default.safetensors" "$fused/model_card.json" "$fused/model_card.md" "$models/"
 S2D="$s2d" "$src/tools/train/evaluate_perception.sh" "$work"
 echo "runtime/models/ updated (weights, model card with the evaluation)"

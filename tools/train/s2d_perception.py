@@ -7,6 +7,8 @@ parameter names, so `export_safetensors` writes a file the C++ side loads as it 
     encoder: PointPillars (Lang et al. 2019) pillar feature net -> scatter -> BEV backbone -> F
     decoder: CenterPoint-style (Yin et al. 2021) shared 3x3 conv -> heatmap (3) + regression (24)
     fusion:  per-location multi-head attention with confidence weights + feed-forward (Eq. 9)
+    fused_decoder (optional): a decoder of the same shape for the attention-fused map; without
+             it the fused map goes through `decoder` (docs/architecture.md, "The fused decoder")
 
 Maps are NCHW inside PyTorch (its native layout); the C++ graph is channels-last, and the
 parity tools transpose at the boundary. Points are grouped into pillars exactly as
@@ -34,6 +36,7 @@ import s2d_safetensors  # noqa: E402
 CLASSES = ("vehicle", "bicycle", "pedestrian")
 BOX_CHANNELS = 8
 BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
+FUSED_DECODER = "fused_decoder"  # the prefix of its tensors; a file without them has none
 
 # The same table as runtime/src/perception/profile.cpp (init refuses a weights file whose
 # metadata names another profile; shapes are checked tensor by tensor).
@@ -265,7 +268,7 @@ def max_fusion(feats):
 
 
 class PerceptionModel(nn.Module):
-    def __init__(self, profile):
+    def __init__(self, profile, fused_decoder=False):
         super().__init__()
         self.profile = dict(profile)
         self.rows, self.cols = grid_shape(profile)
@@ -273,6 +276,7 @@ class PerceptionModel(nn.Module):
         self.backbone = Backbone(profile)
         self.decoder = Decoder(profile)
         self.fusion = Fusion(profile)
+        self.fused_decoder = Decoder(profile) if fused_decoder else None
 
     def pillarise(self, points):
         pp, counts, cells = group_points(self.profile, points)
@@ -295,6 +299,18 @@ class PerceptionModel(nn.Module):
 
     def decode(self, f):
         return self.decoder(f)
+
+    def decode_fused(self, fused):
+        """The attention-fused map's heads: the fused decoder where the model has one."""
+        return (self.decoder if self.fused_decoder is None else self.fused_decoder)(fused)
+
+    def add_fused_decoder(self):
+        """Gives the fused map a decoder of its own, starting as a copy of the ego's (so the
+        model decodes as before until it is trained)."""
+        if self.fused_decoder is None:
+            self.fused_decoder = Decoder(self.profile)
+            self.fused_decoder.load_state_dict(self.decoder.state_dict())
+        return self.fused_decoder
 
 
 def confidence_map(heatmap_logits, sigma=1.0):
@@ -463,6 +479,6 @@ def load_safetensors(path, profile=None):
         raise ValueError(f"{path}: weights are for profile {name!r}, not {profile['name']!r}")
     if metadata.get("geometry") != profile_signature(profile):
         raise ValueError(f"{path}: geometry {metadata.get('geometry')!r}, profile is {profile_signature(profile)!r}")
-    model = PerceptionModel(profile)
+    model = PerceptionModel(profile, fused_decoder=any(k.startswith(FUSED_DECODER + ".") for k in tensors))
     _load_tensors(model, tensors, path)
     return model

@@ -6,7 +6,7 @@
                         [--max-frames N] [--every K] [--agents all|ego] [--resume]
     train_perception.py --stage fusion --init WEIGHTS.safetensors --train DIR [--val DIR] --out OUT
                         [--epochs N] [--every K] [--max-latency-frames L] [--pose-noise-m S]
-                        [--pose-noise-deg R] [--finetune-decoder] [--resume]
+                        [--pose-noise-deg R] [--fused-decoder] [--resume]
 
 Data: `s2d sil dataset` directories (docs/sil_dataset.md), read with tools/sil/sil_dataset.py.
 Stage `detector`: one sample per (frame, agent) with --agents all (ego, supporter vehicles,
@@ -28,17 +28,19 @@ optimiser, epoch, losses, RNG states), which --resume continues; at the end OUT 
 perception_<profile>.safetensors (the runtime's weights; metadata names the profile) and
 model_card.json / model_card.md (profile, data seeds and sizes, epochs, losses).
 
-Stage `fusion` (Eq. 9): the encoder and decoder of --init (a detector-stage export) stay
-frozen (eval mode, no gradients to them; the decoder is fine-tuned only with
---finetune-decoder) and the fusion layer learns to merge the supporters' features into the
-ego's. Per ego frame t (every K-th): each supporter (agents 1.. of frame t, the nearest
+Stage `fusion` (Eq. 9): the encoder and decoder of --init (a detector-stage export, or a
+fusion-stage one to train on) stay frozen (eval mode, no gradients to them) and the fusion
+layer learns to merge the supporters' features into the ego's. With --fused-decoder the fused
+map gets a decoder of its own (`fused_decoder`, started as a copy of the ego's where --init
+has none) trained with the fusion layer; the ego's decoder, which the ego alone and every
+supporter's confidence map use, stays as it is. Per ego frame t (every K-th): each supporter (agents 1.. of frame t, the nearest
 --max-supporters = 5 within 70 m, as the C++ fusion and evaluator take them) sends the sweep and
 reported pose of frame t - k, k drawn uniformly in 0..L when frame t - k belongs to the same
 route and holds an agent with the same id (else k = 0), its pose perturbed by Gaussian noise;
 every agent is encoded, each supporter's confidence is confidence_map(its own heatmap), and
 its features and confidence are warped into the ego frame with the ego's reported pose
 (s2d_perception.ego_from_supporter_matrix / warp_to_ego, the C++ affine-warp convention); the
-fused map goes through the decoder. Targets: the boxes any agent of frame t sees, in the ego's
+fused map goes through the fused decoder (the ego's where the model has none). Targets: the boxes any agent of frame t sees, in the ego's
 sensor frame (true pose). Validation is clean (k = 0, no pose noise); once at the start it
 also gives the no-fusion baseline (the ego's features alone through the decoder). The export
 holds the whole model; its metadata and the model card name both stages.
@@ -346,7 +348,7 @@ def fuse(model, items, grad):
     with torch.no_grad():
         model.pfn.eval()
         model.backbone.eval()
-        model.decoder.eval()
+        model.decoder.eval()  # the supporters' confidence maps: the ego decoder, as in C++
         f_all = model.encode_pillars([f for it in items for f in it[0]], [c for it in items for c in it[1]])
         counts = [len(it[0]) for it in items]
         firsts = torch.tensor([0] + counts[:-1]).cumsum(0)
@@ -370,8 +372,7 @@ def fuse(model, items, grad):
     return torch.cat(fused), ego_feats
 
 
-def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augment=None, finetune_decoder=False,
-                     baseline=False):
+def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augment=None, baseline=False):
     """One pass; augment = (noise_m, noise_rad) or None (clean: k = 0, no noise). With
     baseline, also the loss of the egos' features alone through the decoder (no fusion)."""
     training = optimiser is not None
@@ -387,9 +388,11 @@ def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augm
                  for i in order[start:start + batch]]
         fused, ego_feats = fuse(model, items, training)
         with torch.set_grad_enabled(training):
-            model.decoder.train(training and finetune_decoder)
-            heat, reg = model.decoder(fused)
-            model.decoder.eval()
+            # Batch-norm statistics move only in a decoder that is being trained.
+            heads = model.decoder if model.fused_decoder is None else model.fused_decoder
+            heads.train(training and heads is model.fused_decoder)
+            heat, reg = model.decode_fused(fused)
+            heads.eval()
             loss, hm, bx = detection_loss(heat, reg, items)
         if training:
             optimiser.zero_grad()
@@ -526,7 +529,7 @@ def detector_stage_of(init, metadata):
 def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
     """The card of a fusion-stage run: stage 1 (detector, from --init) and stage 2 (fusion)."""
     history, baseline = fusion["losses"], fusion["baseline"]
-    decoder = "fine-tuned" if args.finetune_decoder else "frozen"
+    decoder = "frozen" + (", the fused map decoded by a decoder of its own trained here" if args.fused_decoder else "")
     if detector["trained"].startswith("unknown"):
         first = "Stage 1 (detector): UNKNOWN - the init weights carry no detector-run metadata"
     else:
@@ -535,7 +538,7 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
                  + _sources_text((detector.get("data") or {}).get("train", []))
                  + _started_from_text(detector)
                  + (f" (its note: {detector['note']})" if detector.get("note") else ""))
-    second = (f"Stage 2 (fusion): the fusion layer{' and the decoder' if args.finetune_decoder else ''} trained for {len(history)} epoch(s) (Adam lr {fusion['lr']}, batch "
+    second = (f"Stage 2 (fusion): the fusion layer{' and the fused decoder' if args.fused_decoder else ''} trained for {len(history)} epoch(s) (Adam lr {fusion['lr']}, batch "
               f"{fusion['batch']}, seed {fusion['seed']}) on {_sources_text(fusion['data']['train'])}; encoder frozen, "
               f"decoder {decoder}; supporters' latency 0..{fusion['augmentation']['max_latency_frames']} frames, "
               f"pose noise {fusion['augmentation']['pose_noise_m']} m / {fusion['augmentation']['pose_noise_deg']} deg")
@@ -648,7 +651,12 @@ def train_fusion(args, profile):
     detector = detector_stage_of(init, init_meta)
     for p in model.parameters():
         p.requires_grad_(False)
-    trainable_modules = [("fusion", model.fusion)] + ([("decoder", model.decoder)] if args.finetune_decoder else [])
+    if args.fused_decoder:
+        model.add_fused_decoder()
+    elif model.fused_decoder is not None:
+        raise SystemExit(f"{init} has a fused decoder: pass --fused-decoder to train it with the fusion layer")
+    trainable_modules = [("fusion", model.fusion)] + ([(sp.FUSED_DECODER, model.fused_decoder)]
+                                                      if args.fused_decoder else [])
     trainable = []
     for prefix, module in trainable_modules:
         for name, p in module.named_parameters():
@@ -680,7 +688,7 @@ def train_fusion(args, profile):
         order = torch.randperm(len(train)).tolist()
         record = {"epoch": epoch + 1,
                   "train": run_fusion_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}",
-                                            augment=noise, finetune_decoder=args.finetune_decoder)}
+                                            augment=noise)}
         if val:
             record["val"] = run_fusion_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
         history.append(record)
@@ -698,12 +706,12 @@ def train_fusion(args, profile):
                     "pose_noise_m": args.pose_noise_m, "pose_noise_deg": args.pose_noise_deg,
                     "pose_noise": "Gaussian on each supporter's reported x, y (m) and yaw (deg)",
                     "max_supporters": args.max_supporters}
-    fusion = {"stage": "fusion", "init": init, "trained": "fusion layer" + (" + decoder" if args.finetune_decoder else ""),
-              "frozen": "encoder (pfn, backbone)" + ("" if args.finetune_decoder else ", decoder"),
+    fusion = {"stage": "fusion", "init": init, "trained": "fusion layer" + (" + fused decoder" if args.fused_decoder else ""),
+              "frozen": "encoder (pfn, backbone), decoder",
               "trainable": trainable, "epochs": len(history), "batch": args.batch, "lr": args.lr, "seed": args.seed,
               "data": {"train": train.sources, "val": val.sources if val else []},
               "targets": "boxes seen by any agent of the frame, in the ego's sensor frame (true pose)",
-              "augmentation": augmentation, "finetune_decoder": args.finetune_decoder,
+              "augmentation": augmentation, "fused_decoder": args.fused_decoder,
               "val": "clean (k = 0, no pose noise)", "baseline": baseline, "losses": history}
     summary = {k: v for k, v in fusion.items() if k not in ("losses", "baseline")}
     summary["last_epoch"] = history[-1] if history else None
@@ -747,7 +755,8 @@ def main():
     ap.add_argument("--pose-noise-deg", type=float, default=0.2, help="fusion stage: sigma of a supporter's yaw noise")
     ap.add_argument("--max-supporters", type=int, default=MAX_SUPPORTERS,
                     help="fusion stage: the nearest N supporters of a frame (default 5, the C++ fusion's limit)")
-    ap.add_argument("--finetune-decoder", action="store_true", help="fusion stage: train the decoder too")
+    ap.add_argument("--fused-decoder", action="store_true",
+                    help="fusion stage: decode the fused map with a decoder of its own, trained with the fusion layer")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--note", default="", help="free text for the model card")
     args = ap.parse_args()

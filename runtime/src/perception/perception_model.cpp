@@ -131,7 +131,10 @@ struct PerceptionModel::Layers {
     auto merge = conv_bn_relu(w, "backbone.merge", {D, D}, D, 1, 1, arena);
     if (!merge) return unexpected(merge.error());
     m.merge_ = *merge;
-    if (auto s = load_decoder(m, w, arena); !s) return s;
+    if (auto s = load_decoder(m.decoder_, "decoder", p, w, arena); !s) return s;
+    if (m.has_fused_decoder_) {
+      if (auto s = load_decoder(m.fused_decoder_, "fused_decoder", p, w, arena); !s) return s;
+    }
     return load_fusion(m, w, arena);
   }
 
@@ -160,17 +163,17 @@ struct PerceptionModel::Layers {
     return {};
   }
 
-  static Expected<void, InitError> load_decoder(PerceptionModel& m, WeightReader& w, platform::Arena& arena) {
-    const PerceptionProfile& p = m.profile_;
-    auto shared = conv_bn_relu(w, "decoder.shared", {p.feature_channels}, p.head_channels, 3, 1, arena);
+  static Expected<void, InitError> load_decoder(DecoderHeads& heads, const std::string& prefix,
+                                                const PerceptionProfile& p, WeightReader& w, platform::Arena& arena) {
+    auto shared = conv_bn_relu(w, prefix + ".shared", {p.feature_channels}, p.head_channels, 3, 1, arena);
     if (!shared) return unexpected(shared.error());
-    m.shared_ = *shared;
-    auto heat = conv1x1(w, "decoder.heatmap", p.head_channels, kClasses, Activation::kNone, arena);
+    heads.shared = *shared;
+    auto heat = conv1x1(w, prefix + ".heatmap", p.head_channels, kClasses, Activation::kNone, arena);
     if (!heat) return unexpected(heat.error());
-    m.heatmap_head_ = *heat;
-    auto reg = conv1x1(w, "decoder.regression", p.head_channels, kBoxChannels * kClasses, Activation::kNone, arena);
+    heads.heatmap = *heat;
+    auto reg = conv1x1(w, prefix + ".regression", p.head_channels, kBoxChannels * kClasses, Activation::kNone, arena);
     if (!reg) return unexpected(reg.error());
-    m.regression_head_ = *reg;
+    heads.regression = *reg;
     return {};
   }
 
@@ -237,7 +240,7 @@ struct PerceptionModel::Layers {
   }
 };
 
-std::vector<WeightSpec> weight_specs(const PerceptionProfile& p) {
+std::vector<WeightSpec> weight_specs(const PerceptionProfile& p, Decoders decoders) {
   const std::int64_t P = p.pillar_channels, D = p.feature_channels, B = p.down_channels, Hc = p.head_channels;
   const std::int64_t F = p.ffn_channels, C = kClasses;
   std::vector<WeightSpec> specs;
@@ -256,11 +259,14 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p) {
   specs.push_back({"backbone.up.conv.weight", {B, D, 2, 2}});
   bn("backbone.up.bn", D);
   block("backbone.merge", {D, 2 * D, 1, 1});
-  block("decoder.shared", {Hc, D, 3, 3});
-  specs.push_back({"decoder.heatmap.weight", {C, Hc, 1, 1}});
-  specs.push_back({"decoder.heatmap.bias", {C}});
-  specs.push_back({"decoder.regression.weight", {kBoxChannels * C, Hc, 1, 1}});
-  specs.push_back({"decoder.regression.bias", {kBoxChannels * C}});
+  const auto decoder = [&](const std::string& prefix) {
+    block(prefix + ".shared", {Hc, D, 3, 3});
+    specs.push_back({prefix + ".heatmap.weight", {C, Hc, 1, 1}});
+    specs.push_back({prefix + ".heatmap.bias", {C}});
+    specs.push_back({prefix + ".regression.weight", {kBoxChannels * C, Hc, 1, 1}});
+    specs.push_back({prefix + ".regression.bias", {kBoxChannels * C}});
+  };
+  decoder("decoder");
   if (p.attention_projections == kernels::AttentionProjections::kQuery) {
     specs.push_back({"fusion.query.weight", {D, D, 1, 1}});
     specs.push_back({"fusion.query.bias", {D}});
@@ -275,16 +281,17 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p) {
   specs.push_back({"fusion.ffn1.bias", {F}});
   specs.push_back({"fusion.ffn2.weight", {D, F, 1, 1}});
   specs.push_back({"fusion.ffn2.bias", {D}});
+  if (decoders == Decoders::kEgoAndFused) decoder("fused_decoder");
   return specs;
 }
 
 Expected<void, InitError> write_random_weights(const PerceptionProfile& profile, const std::string& path,
-                                               unsigned seed) {
+                                               unsigned seed, Decoders decoders) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> unit(-1.0F, 1.0F);
   std::vector<std::vector<float>> storage;
   std::vector<TensorToWrite> tensors;
-  for (const WeightSpec& spec : weight_specs(profile)) {
+  for (const WeightSpec& spec : weight_specs(profile, decoders)) {
     std::int64_t n = 1;
     for (std::int64_t e : spec.shape) n *= e;
     std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
@@ -327,7 +334,7 @@ std::size_t arena_bytes_for(const PerceptionProfile& p) noexcept {
   const std::size_t pillar = static_cast<std::size_t>(p.grid.max_pillars) *
                              (static_cast<std::size_t>(p.grid.max_points_per_pillar) * 4 + P + 3);
   const std::size_t weights = 9 * pad16(D) * P + 9 * pad16(B) * (D + B * static_cast<std::size_t>(p.down_blocks)) +
-                              4 * pad16(D) * B + pad16(D) * 2 * D + 9 * pad16(Hc) * D + 2 * 32 * Hc +
+                              4 * pad16(D) * B + pad16(D) * 2 * D + 2 * (9 * pad16(Hc) * D + 2 * 32 * Hc) +
                               4 * pad16(D) * D + pad16(F) * D + pad16(D) * (F + D);
   const std::size_t scratch = kernels::fuse_attention_scratch(static_cast<int>(w), p.feature_channels, kernels::kMaxAgents);
   return 4 * (maps + pillar + cells + weights + scratch) + (std::size_t{4} << 20);
@@ -351,9 +358,13 @@ Expected<PerceptionModel, InitError> PerceptionModel::create(const PerceptionPro
                                 (geometry == meta.end() ? std::string("(none)") : geometry->second) +
                                 "', profile '" + std::string(profile.name) + "' is '" + profile_signature(profile) + "'"});
   }
+  // Any tensor of the fused decoder means the file has one, and then all of it must be there.
+  const bool fused_decoder = std::any_of(weights.tensors().begin(), weights.tensors().end(),
+                                         [](const TensorInfo& t) { return t.name.starts_with(kFusedDecoderPrefix); });
   // Every tensor must be one the graph reads: a left-over layer means the file was made for
   // another architecture, however its metadata reads.
-  const std::vector<WeightSpec> specs = weight_specs(profile);
+  const std::vector<WeightSpec> specs =
+      weight_specs(profile, fused_decoder ? Decoders::kEgoAndFused : Decoders::kEgoOnly);
   if (weights.tensor_count() != specs.size()) {
     for (const TensorInfo& t : weights.tensors()) {
       if (std::none_of(specs.begin(), specs.end(), [&](const WeightSpec& s) { return s.name == t.name; })) {
@@ -365,6 +376,7 @@ Expected<PerceptionModel, InitError> PerceptionModel::create(const PerceptionPro
   PerceptionModel m;
   m.profile_ = profile;
   m.kernels_ = &kernels;
+  m.has_fused_decoder_ = fused_decoder;
   WeightReader reader(weights);
   if (auto loaded = Layers::load(m, reader, arena); !loaded) return unexpected(loaded.error());
   if (auto allocated = m.allocate(arena); !allocated) return unexpected(allocated.error());
@@ -470,14 +482,20 @@ Status PerceptionModel::encode(std::span<const float> xyzi, std::size_t point_co
   return Status::ok();
 }
 
-Status PerceptionModel::decode(ConstHwc features) noexcept {
+Status PerceptionModel::decode(ConstHwc features) noexcept { return decode_with(decoder_, features); }
+
+Status PerceptionModel::decode_fused() noexcept {
+  return decode_with(has_fused_decoder_ ? fused_decoder_ : decoder_, fused_);
+}
+
+Status PerceptionModel::decode_with(const DecoderHeads& heads, ConstHwc features) noexcept {
   if (features.shape(0) != profile_.rows() || features.shape(1) != profile_.cols() ||
       features.shape(2) != profile_.feature_channels || features.stride(2) != 1) {
     return Status(Errc::kInvalidArgument, "perception: decode input is not H x W x D channels-last");
   }
-  conv(shared_, features, shared_map_);
-  conv(heatmap_head_, shared_map_, heatmap_);
-  conv(regression_head_, shared_map_, regression_);
+  conv(heads.shared, features, shared_map_);
+  conv(heads.heatmap, shared_map_, heatmap_);
+  conv(heads.regression, shared_map_, regression_);
   kernels_->channel_max_sigmoid({heatmap_, channel_max_});
   kernels::Gaussian5Args g;
   g.in = channel_max_;

@@ -112,7 +112,7 @@ TEST_F(PerceptionParity, HeatmapRegressionConfidence) {
   }
 }
 
-TEST_F(PerceptionParity, AttentionAndMaxFusionOfFourSupporters) {
+TEST_F(PerceptionParity, AttentionFusionThroughTheFusedDecoderAndMaxFusion) {
   ASSERT_NE(model_, nullptr);
   kernels::ConstHwc maps[5] = {map("features")}, confs[5] = {map("confidence")};
   for (int j = 1; j < 5; ++j) {
@@ -122,6 +122,14 @@ TEST_F(PerceptionParity, AttentionAndMaxFusionOfFourSupporters) {
   const FusionInputs inputs{5, maps, confs};
   ASSERT_TRUE(model_->fuse_attention(inputs).is_ok());
   const double attention = max_abs_error(model_->fused(), map("fused_attention"));
+  ASSERT_TRUE(model_->has_fused_decoder());
+  ASSERT_TRUE(model_->decode_fused().is_ok());
+  for (const auto& [name, mine] :
+       {std::pair{"fused_heatmap", model_->heatmap()}, std::pair{"fused_regression", model_->regression()}}) {
+    const double e = max_abs_error(mine, map(name));
+    std::printf("perception parity: %s max abs error %.3g\n", name, e);
+    EXPECT_LE(e, kTolerance) << name;
+  }
   ASSERT_TRUE(model_->fuse_max(inputs).is_ok());
   const double max = max_abs_error(model_->fused(), map("fused_max"));
   std::printf("perception parity: fused_attention %.3g, fused_max %.3g\n", attention, max);

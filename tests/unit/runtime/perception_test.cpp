@@ -52,6 +52,7 @@ struct Edit {
   };
   Kind kind = kNone;
   std::string name;
+  Decoders decoders = Decoders::kEgoOnly;
 };
 
 std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {}) {
@@ -64,7 +65,7 @@ std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {
   std::uniform_real_distribution<float> uniform(-0.3F, 0.3F);
   std::vector<std::vector<float>> storage;
   std::vector<TensorToWrite> tensors;
-  for (WeightSpec spec : weight_specs(profile)) {
+  for (WeightSpec spec : weight_specs(profile, edit.decoders)) {
     if (edit.kind == Edit::kDrop && spec.name == edit.name) continue;
     if (edit.kind == Edit::kReshape && spec.name == edit.name) spec.shape[0] += 1;
     std::int64_t n = 1;
@@ -136,7 +137,9 @@ TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
   const std::string deeper = "backbone.down" + std::to_string(p.down_blocks + 1) + ".conv.weight";
   const Edit edits[] = {{Edit::kDrop, "backbone.down1.bn.running_var"}, {Edit::kReshape, "decoder.heatmap.weight"},
                         {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, deeper},
-                        {Edit::kProfile, "paper"}};
+                        {Edit::kProfile, "paper"},
+                        // One tensor of the fused decoder means the file has one: all of it.
+                        {Edit::kDrop, "fused_decoder.regression.bias", Decoders::kEgoAndFused}};
   for (const Edit& edit : edits) {
     auto arena = platform::Arena::create(arena_bytes_for(p));
     ASSERT_TRUE(arena.has_value());
@@ -161,7 +164,7 @@ TEST(PerceptionModel, ForwardPassesAllocateNothing) {
   const PerceptionProfile p = tiny_profile();
   auto arena = platform::Arena::create(arena_bytes_for(p));
   ASSERT_TRUE(arena.has_value());
-  auto model = create(p, write_weights(p), *arena);
+  auto model = create(p, write_weights(p, {Edit::kNone, {}, Decoders::kEgoAndFused}), *arena);
   ASSERT_TRUE(model.has_value()) << model.error().message;
   arena->seal();
   const std::vector<float> points = sweep(3000, 1);
@@ -186,8 +189,9 @@ TEST(PerceptionModel, ForwardPassesAllocateNothing) {
     }
     const FusionInputs inputs{5, maps, confs};
     ASSERT_TRUE(model->fuse_attention(inputs).is_ok());
-    ASSERT_TRUE(model->decode(model->fused()).is_ok());
+    ASSERT_TRUE(model->decode_fused().is_ok());
     ASSERT_TRUE(model->fuse_max(inputs).is_ok());
+    ASSERT_TRUE(model->decode(model->fused()).is_ok());
     if (frame > 0) {
       EXPECT_EQ(scope.count(), 0u) << "frame " << frame;
     }
@@ -221,6 +225,35 @@ TEST(PerceptionModel, WeighsTheAttentionByConfidenceOnlyWhereTheProfileSaysSo) {
     ASSERT_TRUE(model->fuse_attention(FusionInputs{5, maps, {}}).is_ok());
     const std::vector<float> without(model->fused().data(), model->fused().data() + model->fused().size());
     EXPECT_EQ(with == without, !weighted) << "attention_confidence " << weighted;
+  }
+}
+
+// decode_fused() is decode(fused()) exactly when the weights have no decoder of the fused
+// map's own.
+TEST(PerceptionModel, DecodesTheFusedMapWithItsOwnDecoderWhereTheWeightsHaveOne) {
+  const PerceptionProfile p = tiny_profile();
+  for (const Decoders decoders : {Decoders::kEgoOnly, Decoders::kEgoAndFused}) {
+    auto arena = platform::Arena::create(arena_bytes_for(p));
+    ASSERT_TRUE(arena.has_value());
+    auto model = create(p, write_weights(p, {Edit::kNone, {}, decoders}), *arena);
+    ASSERT_TRUE(model.has_value()) << model.error().message;
+    const bool own = decoders == Decoders::kEgoAndFused;
+    EXPECT_EQ(model->has_fused_decoder(), own);
+    const std::vector<float> points = sweep(3000, 3);
+    ASSERT_TRUE(model->encode(points, points.size() / 4).is_ok());
+    const std::vector<float> features(model->features().data(), model->features().data() + model->features().size());
+    kernels::ConstHwc maps[2];
+    for (auto& m : maps) m = kernels::channels_last<const float>(features.data(), p.rows(), p.cols(), p.feature_channels);
+    ASSERT_TRUE(model->fuse_attention(FusionInputs{2, maps, {}}).is_ok());
+    const auto heads = [&] {
+      std::vector<float> out(model->heatmap().data(), model->heatmap().data() + model->heatmap().size());
+      out.insert(out.end(), model->regression().data(), model->regression().data() + model->regression().size());
+      return out;
+    };
+    ASSERT_TRUE(model->decode(model->fused()).is_ok());
+    const std::vector<float> ego_heads = heads();
+    ASSERT_TRUE(model->decode_fused().is_ok());
+    EXPECT_EQ(heads() == ego_heads, !own) << "fused decoder " << own;
   }
 }
 

@@ -20,6 +20,10 @@
 //           layer with a residual (the paper's Eq. 9):  A = MHA(F_0; F_j, w_j = Conf_j),
 //                                 F~ = A + W2 relu(W1 A + b1) + b2;
 //           or the Max-fusion ablation, F~ = max_j F_j (elementwise).
+//   decode_fused: the attention-fused map through a decoder of its own where the weights
+//           have one (`fused_decoder.*`, the same layers): the ego's decoder keeps the
+//           statistics of one agent's features, which the ego alone and every supporter's
+//           confidence map need (docs/architecture.md, "The fused decoder").
 //
 // Everything on the cycle path is noexcept and allocation-free; errors are Status values.
 
@@ -37,21 +41,27 @@
 
 namespace s2d::runtime::perception {
 
+// Whether a weights file carries the fused map's own decoder (tensors `fused_decoder.*`).
+enum class Decoders { kEgoOnly, kEgoAndFused };
+inline constexpr const char* kFusedDecoderPrefix = "fused_decoder.";
+
 // The tensors a weights file for `profile` must hold: PyTorch's names and shapes (the
 // mirror's state_dict without num_batches_tracked). Tools and tests use it to write
-// random weights; create() reads exactly these.
+// random weights; create() reads exactly these, with the fused decoder's where the file
+// has any tensor of it.
 struct WeightSpec {
   std::string name;
   std::vector<std::int64_t> shape;
 };
-[[nodiscard]] std::vector<WeightSpec> weight_specs(const PerceptionProfile& profile);
+[[nodiscard]] std::vector<WeightSpec> weight_specs(const PerceptionProfile& profile,
+                                                   Decoders decoders = Decoders::kEgoOnly);
 
 // Writes untrained weights for `profile` (uniform in +-sqrt(3 / fan_in), batch-norm
 // statistics near identity, seeded), with metadata profile = its name and a note saying they
 // are untrained: for timing and tests, never for detection. Init-time and tools only.
-[[nodiscard]] platform::Expected<void, platform::InitError> write_random_weights(const PerceptionProfile& profile,
-                                                                               const std::string& path,
-                                                                               unsigned seed);
+[[nodiscard]] platform::Expected<void, platform::InitError> write_random_weights(
+    const PerceptionProfile& profile, const std::string& path, unsigned seed,
+    Decoders decoders = Decoders::kEgoOnly);
 
 // Arena bytes create() takes for a profile (buffers and packed weights), with margin.
 [[nodiscard]] std::size_t arena_bytes_for(const PerceptionProfile& profile) noexcept;
@@ -79,6 +89,11 @@ class PerceptionModel {
   // Any H x W x D map (features() or fused()) -> heatmap(), regression(), confidence(),
   // detections().
   [[nodiscard]] platform::Status decode(kernels::ConstHwc features) noexcept;
+  // fused() after fuse_attention() -> the same outputs, through the fused decoder where the
+  // weights have one (else as decode(fused())). Max fusion has nothing learned to adapt to,
+  // so its map goes through decode().
+  [[nodiscard]] platform::Status decode_fused() noexcept;
+  [[nodiscard]] bool has_fused_decoder() const noexcept { return has_fused_decoder_; }
   [[nodiscard]] platform::Status fuse_attention(const FusionInputs& inputs) noexcept;
   [[nodiscard]] platform::Status fuse_max(const FusionInputs& inputs) noexcept;
 
@@ -97,7 +112,11 @@ class PerceptionModel {
   struct Layers;
   PerceptionModel() = default;
   [[nodiscard]] platform::Expected<void, platform::InitError> allocate(platform::Arena& arena);
+  struct DecoderHeads {
+    kernels::PackedConv shared, heatmap, regression;
+  };
   [[nodiscard]] platform::Status check_fusion(const FusionInputs& inputs) const noexcept;
+  [[nodiscard]] platform::Status decode_with(const DecoderHeads& heads, kernels::ConstHwc features) noexcept;
   void conv(const kernels::PackedConv& plan, kernels::ConstHwc source, kernels::Hwc out) const noexcept;
   void conv(const kernels::PackedConv& plan, kernels::ConstHwc first, kernels::ConstHwc second,
             kernels::Hwc out) const noexcept;
@@ -109,7 +128,9 @@ class PerceptionModel {
 
   // Packed weights.
   std::span<float> pfn_weight_, pfn_bias_;  // [P][10] and [P], batch-norm folded
-  kernels::PackedConv conv0_, merge_, shared_, heatmap_head_, regression_head_, ffn1_, ffn2_;
+  kernels::PackedConv conv0_, merge_, ffn1_, ffn2_;
+  DecoderHeads decoder_, fused_decoder_;
+  bool has_fused_decoder_ = false;
   kernels::PackedConv down_[8];
   int down_count_ = 0;
   kernels::PackedConvTranspose up_;
