@@ -538,7 +538,10 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
                  + _sources_text((detector.get("data") or {}).get("train", []))
                  + _started_from_text(detector)
                  + (f" (its note: {detector['note']})" if detector.get("note") else ""))
-    second = (f"Stage 2 (fusion): the fusion layer{' and the fused decoder' if args.fused_decoder else ''} trained for {len(history)} epoch(s) (Adam lr {fusion['lr']}, batch "
+    earlier = fusion.get("continues")
+    before = (f", continuing the init's fusion layer ({earlier.get('trained')}, {earlier.get('epochs')} epoch(s), seed "
+              f"{earlier.get('seed')}, from {earlier.get('init')})" if earlier else "")
+    second = (f"Stage 2 (fusion): the fusion layer{' and the fused decoder' if args.fused_decoder else ''} trained for {len(history)} epoch(s){before} (Adam lr {fusion['lr']}, batch "
               f"{fusion['batch']}, seed {fusion['seed']}) on {_sources_text(fusion['data']['train'])}; encoder frozen, "
               f"decoder {decoder}; supporters' latency 0..{fusion['augmentation']['max_latency_frames']} frames, "
               f"pose noise {fusion['augmentation']['pose_noise_m']} m / {fusion['augmentation']['pose_noise_deg']} deg")
@@ -649,6 +652,8 @@ def train_fusion(args, profile):
     model = sp.load_safetensors(init, profile)
     _, init_meta = sp.s2d_safetensors.load(init)
     detector = detector_stage_of(init, init_meta)
+    # A fusion export as --init: its fusion layer is trained on, and the card says so.
+    earlier = json.loads(init_meta["fusion"]) if "fusion" in init_meta else None
     for p in model.parameters():
         p.requires_grad_(False)
     if args.fused_decoder:
@@ -712,6 +717,8 @@ def train_fusion(args, profile):
               "data": {"train": train.sources, "val": val.sources if val else []},
               "targets": "boxes seen by any agent of the frame, in the ego's sensor frame (true pose)",
               "augmentation": augmentation, "fused_decoder": args.fused_decoder,
+              **({"continues": {k: earlier.get(k) for k in ("trained", "epochs", "lr", "seed", "init", "data")}}
+                 if earlier else {}),
               "val": "clean (k = 0, no pose noise)", "baseline": baseline, "losses": history}
     summary = {k: v for k, v in fusion.items() if k not in ("losses", "baseline")}
     summary["last_epoch"] = history[-1] if history else None
