@@ -127,14 +127,18 @@ def make_targets(profile, boxes, classes):
     return heat, reg, mask
 
 
-def focal_loss(logits, target):
-    """CenterNet's penalty-reduced focal loss, normalised by the number of objects."""
+def focal_loss(logits, target, class_weights=None):
+    """CenterNet's penalty-reduced focal loss, normalised by the number of objects; each class
+    channel's terms scaled by `class_weights` (C,) where given."""
     p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
     pos = target.eq(1).float()
     neg = 1.0 - pos
-    pos_loss = -(torch.log(p) * (1 - p) ** 2 * pos).sum()
-    neg_loss = -(torch.log(1 - p) * p ** 2 * (1 - target) ** 4 * neg).sum()
-    return (pos_loss + neg_loss) / pos.sum().clamp(min=1.0)
+    pos_loss = -(torch.log(p) * (1 - p) ** 2 * pos)
+    neg_loss = -(torch.log(1 - p) * p ** 2 * (1 - target) ** 4 * neg)
+    terms = pos_loss + neg_loss
+    if class_weights is not None:
+        terms = terms * class_weights.view(1, -1, 1, 1)
+    return terms.sum() / pos.sum().clamp(min=1.0)
 
 
 def box_loss(pred, target, mask):
@@ -190,13 +194,13 @@ class Samples:
                 torch.from_numpy(mask))
 
 
-def detection_loss(heat, reg, items):
-    hm = focal_loss(heat, torch.stack([it[2] for it in items]))
+def detection_loss(heat, reg, items, class_weights=None):
+    hm = focal_loss(heat, torch.stack([it[2] for it in items]), class_weights)
     bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]))
     return hm + REG_WEIGHT * bx, hm, bx
 
 
-def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=False):
+def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=False, class_weights=None):
     training = optimiser is not None
     model.train(training)
     totals = {"loss": 0.0, "heatmap": 0.0, "box": 0.0}
@@ -208,7 +212,7 @@ def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=Fal
                      for i in order[start:start + batch]]
             f = model.encode_pillars([it[0] for it in items], [it[1] for it in items])
             heat, reg = model.decode(f)
-            loss, hm, bx = detection_loss(heat, reg, items)
+            loss, hm, bx = detection_loss(heat, reg, items, class_weights)
             if training:
                 optimiser.zero_grad()
                 loss.backward()
@@ -457,6 +461,7 @@ def write_model_card(out, args, profile, train, val, history, weights_name, star
     stage = {"stage": "detector", "trained": "encoder + decoder (ego detector)", "epochs": len(history),
              "batch": args.batch, "lr": args.lr, "seed": args.seed, "agents": args.agents,
              "down_blocks": profile["down_blocks"],
+             **({"heatmap_class_weights": dict(zip(sp.CLASSES, args.class_weights))} if args.class_weights else {}),
              "data": {"train": train.sources, "val": val.sources if val else []},
              "last_epoch": history[-1] if history else None}
     if started_from:
@@ -624,12 +629,14 @@ def train_detector(args, profile):
 
     train = Samples(profile, args.train, args.max_frames, args.every, args.agents)
     val = Samples(profile, args.val, args.max_frames, args.every, args.agents) if args.val else None
+    # Training only: validation losses stay comparable with unweighted runs.
+    class_weights = torch.tensor(args.class_weights, dtype=torch.float32) if args.class_weights else None
     epochs = tqdm(range(first_epoch, args.epochs), desc="epochs", initial=first_epoch, total=args.epochs)
     for epoch in epochs:
         cosine_lr(optimiser, args.lr, epoch, args.epochs)
         order = torch.randperm(len(train)).tolist()
         record = {"epoch": epoch + 1, "train": run_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}",
-                                                                 augment=True)}
+                                                                 augment=True, class_weights=class_weights)}
         if val:
             record["val"] = run_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
         history.append(record)
@@ -731,6 +738,17 @@ def train_fusion(args, profile):
                       "last": history[-1] if history else None}))
 
 
+def class_weights_arg(text):
+    try:
+        weights = [float(v) for v in text.split(",")]
+    except ValueError:
+        weights = []
+    if len(weights) != len(sp.CLASSES) or not all(math.isfinite(w) and w > 0 for w in weights):
+        raise argparse.ArgumentTypeError(f"{text!r}: {len(sp.CLASSES)} positive numbers, comma-separated "
+                                         f"({', '.join(sp.CLASSES)})")
+    return weights
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--stage", default="detector", choices=("detector", "fusion"),
@@ -764,6 +782,8 @@ def main():
                     help="fusion stage: the nearest N supporters of a frame (default 5, the C++ fusion's limit)")
     ap.add_argument("--fused-decoder", action="store_true",
                     help="fusion stage: decode the fused map with a decoder of its own, trained with the fusion layer")
+    ap.add_argument("--class-weights", type=class_weights_arg, default=None, metavar="V,B,P",
+                    help="detector stage: scale each class's heatmap loss in training (vehicle, bicycle, pedestrian)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--note", default="", help="free text for the model card")
     args = ap.parse_args()
