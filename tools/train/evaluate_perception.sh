@@ -6,7 +6,7 @@
 # by retrain_perception.sh after training, and on its own whenever the SIL harness changes
 # what the held-out routes hold. The runs go in parallel, one per core: 24.5 minutes on 2
 # cores of a slow host (AMD EPYC family 23, AVX2 only, 2026-12-21, with tests running beside
-# it); about 11 minutes of one core's work on the host of 2026-12-20.
+# it); 7 minutes on the 2 cores of the Zen 5 host (2026-12-22).
 #   tools/train/evaluate_perception.sh [WORK_DIR]      (default build/train; the runs' JSON go there)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)

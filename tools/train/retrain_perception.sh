@@ -11,9 +11,10 @@
 #      layer for 4 epochs more, the ego's decoder frozen;
 #   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# About 70 minutes on 2 cores of the host of 2026-12-20 (datasets ~1.5, the detector ~40 for
-# its first 12 epochs and ~11 for the grown 3 (estimated from the 12), the fusion ~6, the
-# evaluation ~11): training alone about 60. On a slower host (AMD EPYC family 23, AVX2 only;
+# About 70 minutes on 2 cores of the Zen 5 host of 2026-12-20/22 (datasets ~1.5, the detector
+# ~40 for its first 12 epochs and 8.4 for the grown 3 (2.8 an epoch, measured 2026-12-22),
+# the fusion ~6, the fused decoder 6 (1.5 an epoch), the evaluation 7): training alone about
+# 61. On a slower host (AMD EPYC family 23, AVX2 only;
 # 2026-12-21) a detector epoch took 9.6 minutes with the grown backbone (11.7 for the first
 # kind beside other work) and a fusion epoch 4.9, so the whole recipe takes about 3 hours
 # there. Every stage checkpoints every epoch, and running this again continues where it
