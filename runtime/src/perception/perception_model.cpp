@@ -133,7 +133,7 @@ struct PerceptionModel::Layers {
     m.merge_ = *merge;
     if (auto s = load_decoder(m.decoder_, "decoder", p, w, arena); !s) return s;
     if (m.has_fused_decoder_) {
-      if (auto s = load_decoder(m.fused_decoder_, "fused_decoder", p, w, arena); !s) return s;
+      if (auto s = load_decoder(m.fused_decoder_, kFusedDecoder, p, w, arena); !s) return s;
     }
     return load_fusion(m, w, arena);
   }
@@ -281,7 +281,7 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p, Decoders decode
   specs.push_back({"fusion.ffn1.bias", {F}});
   specs.push_back({"fusion.ffn2.weight", {D, F, 1, 1}});
   specs.push_back({"fusion.ffn2.bias", {D}});
-  if (decoders == Decoders::kEgoAndFused) decoder("fused_decoder");
+  if (decoders == Decoders::kEgoAndFused) decoder(kFusedDecoder);
   return specs;
 }
 
@@ -359,8 +359,9 @@ Expected<PerceptionModel, InitError> PerceptionModel::create(const PerceptionPro
                                 "', profile '" + std::string(profile.name) + "' is '" + profile_signature(profile) + "'"});
   }
   // Any tensor of the fused decoder means the file has one, and then all of it must be there.
+  const std::string fused_prefix = std::string(kFusedDecoder) + ".";
   const bool fused_decoder = std::any_of(weights.tensors().begin(), weights.tensors().end(),
-                                         [](const TensorInfo& t) { return t.name.starts_with(kFusedDecoderPrefix); });
+                                         [&](const TensorInfo& t) { return t.name.starts_with(fused_prefix); });
   // Every tensor must be one the graph reads: a left-over layer means the file was made for
   // another architecture, however its metadata reads.
   const std::vector<WeightSpec> specs =

@@ -43,7 +43,7 @@ namespace s2d::runtime::perception {
 
 // Whether a weights file carries the fused map's own decoder (tensors `fused_decoder.*`).
 enum class Decoders { kEgoOnly, kEgoAndFused };
-inline constexpr const char* kFusedDecoderPrefix = "fused_decoder.";
+inline constexpr const char* kFusedDecoder = "fused_decoder";  // the prefix of its tensors
 
 // The tensors a weights file for `profile` must hold: PyTorch's names and shapes (the
 // mirror's state_dict without num_batches_tracked). Tools and tests use it to write
