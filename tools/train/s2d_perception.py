@@ -300,9 +300,12 @@ class PerceptionModel(nn.Module):
     def decode(self, f):
         return self.decoder(f)
 
+    def fused_heads(self):
+        """The decoder of the attention-fused map: the fused decoder where the model has one."""
+        return self.decoder if self.fused_decoder is None else self.fused_decoder
+
     def decode_fused(self, fused):
-        """The attention-fused map's heads: the fused decoder where the model has one."""
-        return (self.decoder if self.fused_decoder is None else self.fused_decoder)(fused)
+        return self.fused_heads()(fused)
 
     def add_fused_decoder(self):
         """Gives the fused map a decoder of its own, starting as a copy of the ego's (so the

@@ -33,15 +33,15 @@ fusion-stage one to train on) stay frozen (eval mode, no gradients to them) and 
 layer learns to merge the supporters' features into the ego's. With --fused-decoder the fused
 map gets a decoder of its own (`fused_decoder`, started as a copy of the ego's where --init
 has none) trained with the fusion layer; the ego's decoder, which the ego alone and every
-supporter's confidence map use, stays as it is. Per ego frame t (every K-th): each supporter (agents 1.. of frame t, the nearest
---max-supporters = 5 within 70 m, as the C++ fusion and evaluator take them) sends the sweep and
+supporter's confidence map use, stays as it is. Per ego frame t (every K-th): each supporter
+(agents 1.. of frame t, the nearest --max-supporters = 5 within 70 m, as the C++ fusion and evaluator take them) sends the sweep and
 reported pose of frame t - k, k drawn uniformly in 0..L when frame t - k belongs to the same
 route and holds an agent with the same id (else k = 0), its pose perturbed by Gaussian noise;
 every agent is encoded, each supporter's confidence is confidence_map(its own heatmap), and
 its features and confidence are warped into the ego frame with the ego's reported pose
 (s2d_perception.ego_from_supporter_matrix / warp_to_ego, the C++ affine-warp convention); the
-fused map goes through the fused decoder (the ego's where the model has none). Targets: the boxes any agent of frame t sees, in the ego's
-sensor frame (true pose). Validation is clean (k = 0, no pose noise); once at the start it
+fused map goes through the fused decoder (the ego's where the model has none). Targets: the
+boxes any agent of frame t sees, in the ego's sensor frame (true pose). Validation is clean (k = 0, no pose noise); once at the start it
 also gives the no-fusion baseline (the ego's features alone through the decoder). The export
 holds the whole model; its metadata and the model card name both stages.
 """
@@ -393,9 +393,9 @@ def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augm
         fused, ego_feats = fuse(model, items, training)
         with torch.set_grad_enabled(training):
             # Batch-norm statistics move only in a decoder that is being trained.
-            heads = model.decoder if model.fused_decoder is None else model.fused_decoder
+            heads = model.fused_heads()
             heads.train(training and heads is model.fused_decoder)
-            heat, reg = model.decode_fused(fused)
+            heat, reg = heads(fused)
             heads.eval()
             loss, hm, bx = detection_loss(heat, reg, items)
         if training:
@@ -795,6 +795,10 @@ def main():
         ap.error("--down-blocks N (N >= 0) is for --stage detector")
     if args.max_latency_frames < 0:
         ap.error("--max-latency-frames must be >= 0")
+    if args.class_weights and args.stage != "detector":
+        ap.error("--class-weights is for --stage detector")
+    if args.fused_decoder and args.stage != "fusion":
+        ap.error("--fused-decoder is for --stage fusion")
 
     torch.set_num_threads(args.threads)
     seed_everything(args.seed)

@@ -286,12 +286,12 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p, Decoders decode
 }
 
 Expected<void, InitError> write_random_weights(const PerceptionProfile& profile, const std::string& path,
-                                               unsigned seed, Decoders decoders) {
+                                               unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> unit(-1.0F, 1.0F);
   std::vector<std::vector<float>> storage;
   std::vector<TensorToWrite> tensors;
-  for (const WeightSpec& spec : weight_specs(profile, decoders)) {
+  for (const WeightSpec& spec : weight_specs(profile)) {
     std::int64_t n = 1;
     for (std::int64_t e : spec.shape) n *= e;
     std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));

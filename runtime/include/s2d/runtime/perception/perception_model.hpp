@@ -59,9 +59,9 @@ struct WeightSpec {
 // Writes untrained weights for `profile` (uniform in +-sqrt(3 / fan_in), batch-norm
 // statistics near identity, seeded), with metadata profile = its name and a note saying they
 // are untrained: for timing and tests, never for detection. Init-time and tools only.
-[[nodiscard]] platform::Expected<void, platform::InitError> write_random_weights(
-    const PerceptionProfile& profile, const std::string& path, unsigned seed,
-    Decoders decoders = Decoders::kEgoOnly);
+[[nodiscard]] platform::Expected<void, platform::InitError> write_random_weights(const PerceptionProfile& profile,
+                                                                               const std::string& path,
+                                                                               unsigned seed);
 
 // Arena bytes create() takes for a profile (buffers and packed weights), with margin.
 [[nodiscard]] std::size_t arena_bytes_for(const PerceptionProfile& profile) noexcept;
