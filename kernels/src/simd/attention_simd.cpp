@@ -131,15 +131,24 @@ HWY_INLINE void AttendCells(const Cell (&cells)[kCells], std::size_t agents, std
 // row shorter than kLanes repeats its last cell in the unused lanes (computed, never
 // stored). Software prefetching of later groups was measured and made it slower: the
 // hardware prefetchers follow these sequential streams.
-template <std::size_t kAgents>
-HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std::size_t count, std::size_t heads,
-                                  std::size_t d_head, float scale, bool stream) {
+template <std::size_t kAgents, std::size_t kChunks>
+HWY_NOINLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std::size_t count, std::size_t heads,
+                                    std::size_t d_head, float scale, bool stream) {
   const D d;
-  const std::size_t chunks = d_head / kLanes;
+  // kChunks != 0 is the common case made compile-time: one head of kChunks vectors and a
+  // whole group of kLanes cells. Constant trip counts let the compiler unroll every loop
+  // and fold the cell offsets into the addressing. Each instantiation is a function of its
+  // own: inlined, all twelve made one function too large for GCC to keep the pointers and
+  // accumulators in registers. Together 4.85 -> 4.2 ms on the bench's five-map case (Zen 5,
+  // 2026-12-22).
+  constexpr bool kFixed = kChunks != 0;
+  const std::size_t chunks = kFixed ? kChunks : d_head / kLanes;
+  const std::size_t head_count = kFixed ? 1 : heads;
+  const std::size_t cells = kFixed ? kLanes : count;
   // Cell n of the group is at base + n * stride in every map (the last cell repeated in
   // the lanes beyond `count`); agents are compile-time so their accumulators and pointers
   // stay in registers.
-  const auto last = static_cast<std::int64_t>(count - 1);
+  const auto last = static_cast<std::int64_t>(cells - 1);
   const auto cell = [last](std::size_t n) { return std::min(static_cast<std::int64_t>(n), last); };
   const float* q = &a.query(y, x0, 0);
   const std::int64_t q_step = a.query.stride(1);
@@ -149,6 +158,7 @@ HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std
   const float* v[kAgents];
   std::int64_t k_step[kAgents], v_step[kAgents];
   V confidence[kAgents];
+  HWY_UNROLL(16)
   for (std::size_t j = 0; j < kAgents; ++j) {
     k[j] = &a.keys[j](y, x0, 0);
     v[j] = &a.values[j](y, x0, 0);
@@ -157,7 +167,7 @@ HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std
     const ConstHwc& map = a.confidence[j];
     if (map.empty()) {
       confidence[j] = hn::Set(d, 1.0F);
-    } else if (map.stride(1) == 1 && count == kLanes) {
+    } else if (map.stride(1) == 1 && cells == kLanes) {
       confidence[j] = hn::LoadU(d, &map(y, x0, 0));
     } else {
       alignas(64) float c[kLanes];
@@ -166,8 +176,8 @@ HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std
     }
   }
   alignas(64) float weight[kAgents][kLanes];
-  for (std::size_t h = 0; h < heads; ++h) {
-    const std::size_t first = h * d_head;
+  for (std::size_t h = 0; h < head_count; ++h) {
+    const std::size_t first = h * chunks * kLanes;
     // Dot products cell by cell, all agents at once (their accumulators in registers); the
     // scores then go through `weight` as scalars and come back as one vector per agent, a
     // store-forwarding stall per agent amortised over the group. (Keeping all kLanes x
@@ -175,33 +185,42 @@ HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std
     for (std::size_t n = 0; n < kLanes; ++n) {
       const std::int64_t m = cell(n);
       V acc[kAgents];
+      HWY_UNROLL(16)
       for (std::size_t j = 0; j < kAgents; ++j) acc[j] = hn::Zero(d);
+      HWY_UNROLL(16)
       for (std::size_t c = 0; c < chunks; ++c) {
         const std::size_t i = first + c * kLanes;
         const V qv = hn::LoadU(d, q + m * q_step + static_cast<std::int64_t>(i));
+        HWY_UNROLL(16)
         for (std::size_t j = 0; j < kAgents; ++j) {
           acc[j] = hn::MulAdd(qv, hn::LoadU(d, k[j] + m * k_step[j] + static_cast<std::int64_t>(i)), acc[j]);
         }
       }
+      HWY_UNROLL(16)
       for (std::size_t j = 0; j < kAgents; ++j) weight[j][n] = hn::GetLane(hn::SumOfLanes(d, acc[j])) * scale;
     }
     V top = hn::Load(d, weight[0]);
+    HWY_UNROLL(16)
     for (std::size_t j = 1; j < kAgents; ++j) top = hn::Max(top, hn::Load(d, weight[j]));
     V e[kAgents];
     V sum = hn::Zero(d);
+    HWY_UNROLL(16)
     for (std::size_t j = 0; j < kAgents; ++j) {
       // Clamped so no result is denormal (see SoftmaxWeights).
       e[j] = hn::Exp(d, hn::Max(hn::Sub(hn::Load(d, weight[j]), top), hn::Set(d, -80.0F)));
       sum = hn::Add(sum, e[j]);
     }
     const V inv = hn::Div(hn::Set(d, 1.0F), sum);
+    HWY_UNROLL(16)
     for (std::size_t j = 0; j < kAgents; ++j) hn::Store(hn::Mul(hn::Mul(e[j], inv), confidence[j]), d, weight[j]);
-    for (std::size_t n = 0; n < count; ++n) {
+    for (std::size_t n = 0; n < cells; ++n) {
       const auto m = static_cast<std::int64_t>(n);
       float* o = out + m * out_step + static_cast<std::int64_t>(first);
+      HWY_UNROLL(16)
       for (std::size_t c = 0; c < chunks; ++c) {
         const auto i = static_cast<std::int64_t>(first + c * kLanes);
         V acc = hn::Mul(hn::Set(d, weight[0][n]), hn::LoadU(d, v[0] + m * v_step[0] + i));
+        HWY_UNROLL(16)
         for (std::size_t j = 1; j < kAgents; ++j) acc = hn::MulAdd(hn::Set(d, weight[j][n]), hn::LoadU(d, v[j] + m * v_step[j] + i), acc);
         if (stream) {
           hn::Stream(acc, d, o + c * kLanes);
@@ -213,11 +232,18 @@ HWY_INLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, std
   }
 }
 
+// One head of 64 channels (the fusion without projections), in vectors.
+constexpr std::size_t kChunksOf64Channels = 64 / kLanes;
+
 template <std::size_t... kAgents>
 HWY_INLINE void AttendAcrossCellsFor(std::size_t agents, const AttentionCoreArgs& a, int y, int x0, std::size_t count,
                                      std::size_t heads, std::size_t d_head, float scale, bool stream,
                                      std::index_sequence<kAgents...>) {
-  ((agents == kAgents + 1 ? AttendAcrossCells<kAgents + 1>(a, y, x0, count, heads, d_head, scale, stream) : void()), ...);
+  if (heads == 1 && d_head == kChunksOf64Channels * kLanes && count == kLanes) {
+    ((agents == kAgents + 1 ? AttendAcrossCells<kAgents + 1, kChunksOf64Channels>(a, y, x0, count, heads, d_head, scale, stream) : void()), ...);
+  } else {
+    ((agents == kAgents + 1 ? AttendAcrossCells<kAgents + 1, 0>(a, y, x0, count, heads, d_head, scale, stream) : void()), ...);
+  }
 }
 
 // Software prefetch this many cells ahead on every input stream: with the ego query, up to

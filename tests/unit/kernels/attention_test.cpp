@@ -209,6 +209,28 @@ TEST_P(AttentionSimd, MatchesTheScalarReference) {
   }
 }
 
+// One head of 64 channels has a compile-time path per agent count for whole groups of
+// cells (a vector's lanes of them); 37 cells a row leave a partial group on every target
+// (16, 8 and 4 lanes), which takes the general path.
+TEST_P(AttentionSimd, OneHeadOf64ChannelsMatchesTheScalarReferenceForEveryAgentCount) {
+  std::vector<float> scratch;
+  std::uint32_t seed = 200;
+  for (int agents = 1; agents <= kMaxAgents; ++agents) {
+    for (const bool conf : {false, true}) {
+      const Scene s = make_scene(2, 37, 64, agents, seed, conf);
+      seed += 20;
+      auto plan = plain_attention(64, 1);
+      ASSERT_TRUE(plan.has_value());
+      PoisonedMap expected(2, 37, 64), actual(2, 37, 64);
+      run(kernel_table(Variant::kScalar), *plan, s, expected.view(), scratch);
+      run(kernel_table(GetParam()), *plan, s, actual.view(), scratch);
+      EXPECT_LE(test::worst_ratio(actual.cview(), expected.cview(), 1e-5, 1e-4), 1.0) << agents << " agents, conf " << conf;
+      EXPECT_EQ(actual.poison_damage(), 0u);
+      EXPECT_EQ(actual.unwritten(), 0u);
+    }
+  }
+}
+
 TEST_P(AttentionSimd, LargeScoresStayFinite) {
   const Scene s = make_scene(2, 8, 64, 5, 90, false, 100.0F);  // dot products ~1e4: exp overflows unshifted
   auto plan = plain_attention(64, 1);
