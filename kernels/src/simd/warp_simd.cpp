@@ -37,35 +37,50 @@ struct Corners {
 // Whole vectors at vector-aligned addresses are written with non-temporal stores: the
 // output (tens of MB) is not read again soon, and bypassing the cache saves the read for
 // ownership that an ordinary store of a missed line costs, a third of the traffic.
-HWY_INLINE void Blend(const Corners& k, std::size_t count, std::int64_t channels, float* out, std::int64_t out_stride) {
+// kChannels != 0 makes the channel count and alignment compile-time (see BlendCorners).
+template <std::int64_t kChannels>
+HWY_INLINE void BlendWith(const Corners& k, std::size_t count, std::int64_t channels, float* out, std::int64_t out_stride,
+                          bool aligned) {
   const D d;
-  const bool aligned = reinterpret_cast<std::uintptr_t>(out) % (kLanes * sizeof(float)) == 0 &&
-                       out_stride % static_cast<std::int64_t>(kLanes) == 0;
   const auto full = static_cast<std::int64_t>(kLanes);
+  const std::int64_t c_end = kChannels != 0 ? kChannels : channels;
   for (std::size_t i = 0; i < count; ++i) {
     const V w0 = hn::Set(d, k.w[0][i]), w1 = hn::Set(d, k.w[1][i]), w2 = hn::Set(d, k.w[2][i]), w3 = hn::Set(d, k.w[3][i]);
     const float *p0 = k.p[0][i], *p1 = k.p[1][i], *p2 = k.p[2][i], *p3 = k.p[3][i];
     float* o = out + static_cast<std::int64_t>(i) * out_stride;
     std::int64_t c = 0;
-    for (; c + full <= channels; c += full) {
+    HWY_UNROLL(16)
+    for (; c + full <= c_end; c += full) {
       V v = hn::Mul(w0, hn::LoadU(d, p0 + c));
       v = hn::MulAdd(w1, hn::LoadU(d, p1 + c), v);
       v = hn::MulAdd(w2, hn::LoadU(d, p2 + c), v);
       v = hn::MulAdd(w3, hn::LoadU(d, p3 + c), v);
-      if (aligned) {
+      if (kChannels != 0 || aligned) {
         hn::Stream(v, d, o + c);
       } else {
         hn::StoreU(v, d, o + c);
       }
     }
-    if (c < channels) {
-      const auto m = hn::FirstN(d, static_cast<std::size_t>(channels - c));
+    if (c < c_end) {
+      const auto m = hn::FirstN(d, static_cast<std::size_t>(c_end - c));
       V v = hn::Mul(w0, hn::MaskedLoad(m, d, p0 + c));
       v = hn::MulAdd(w1, hn::MaskedLoad(m, d, p1 + c), v);
       v = hn::MulAdd(w2, hn::MaskedLoad(m, d, p2 + c), v);
       v = hn::MulAdd(w3, hn::MaskedLoad(m, d, p3 + c), v);
       hn::BlendedStore(v, m, d, o + c);
     }
+  }
+}
+
+// 64 channels at aligned addresses (the models' maps) with constant trip counts, so the
+// channel loop unrolls and the store needs no test.
+HWY_INLINE void Blend(const Corners& k, std::size_t count, std::int64_t channels, float* out, std::int64_t out_stride) {
+  const bool aligned = reinterpret_cast<std::uintptr_t>(out) % (kLanes * sizeof(float)) == 0 &&
+                       out_stride % static_cast<std::int64_t>(kLanes) == 0;
+  if (channels == 64 && aligned) {
+    BlendWith<64>(k, count, channels, out, out_stride, aligned);
+  } else {
+    BlendWith<0>(k, count, channels, out, out_stride, aligned);
   }
 }
 
@@ -103,6 +118,23 @@ HWY_INLINE void FlowPositions(const FlowWarpArgs& a, int y, int x0, std::size_t 
   sy = hn::Add(hn::Set(d, static_cast<float>(y)), vy);
 }
 
+// Output columns per pass over the rows. With flows of a few cells a group's corners lie in
+// the input rows around its own, and DMVFN-sized maps (192 x 576 x 64: 147 KB a row) make
+// that window of rows larger than a core's L2; narrower passes keep it there, so each input
+// line comes from DRAM once and is then reused from L2 rather than L3. The window budget
+// is a third of a 1 MiB L2 (Zen 4/5) for eight rows (flows up to +-3 rows plus the
+// bilinear neighbour); measured on the bench's 192 x 576 x 64 case with random flows in
+// [-3, 3] on Zen 5: 1.92 ms in one pass, 1.6-1.8 ms at 144-288 columns.
+constexpr std::int64_t kFlowWindowBytes = 384 * 1024;
+constexpr std::int64_t kFlowWindowRows = 8;
+
+int FlowPassWidth(const FlowWarpArgs& a) {
+  const std::int64_t pixel_bytes = std::max<std::int64_t>(a.input.stride(1), 1) * static_cast<std::int64_t>(sizeof(float));
+  const std::int64_t width = kFlowWindowBytes / (kFlowWindowRows * pixel_bytes) / static_cast<std::int64_t>(kLanes) *
+                             static_cast<std::int64_t>(kLanes);
+  return static_cast<int>(std::max<std::int64_t>(width, static_cast<std::int64_t>(kLanes)));
+}
+
 void FlowWarp(const FlowWarpArgs& a) noexcept {
   const D d;
   const DI di;
@@ -114,32 +146,38 @@ void FlowWarp(const FlowWarpArgs& a) noexcept {
   const auto one_i = hn::Set(di, 1);
   const auto row_stride = hn::Set(di, static_cast<std::int32_t>(a.input.stride(0)));
   const auto pixel_stride = hn::Set(di, static_cast<std::int32_t>(a.input.stride(1)));
-  const int out_w = static_cast<int>(a.output.shape(1));
   Corners k;
   alignas(64) std::int32_t offset[4][kLanes];
-  for (int y = a.row_begin; y < a.row_end; ++y) {
-    for (int x0 = 0; x0 < out_w; x0 += static_cast<int>(kLanes)) {
-      const std::size_t count = std::min<std::size_t>(kLanes, static_cast<std::size_t>(out_w - x0));
-      V sx, sy;
-      FlowPositions(a, y, x0, count, sx, sy);
-      // Border padding: clamp into the image first (PyTorch grid_sample, padding "border").
-      sx = hn::Min(hn::Max(sx, hn::Zero(d)), max_x);
-      sy = hn::Min(hn::Max(sy, hn::Zero(d)), max_y);
-      const auto ix0 = hn::ConvertTo(di, sx);  // truncation = floor for non-negative values
-      const auto iy0 = hn::ConvertTo(di, sy);
-      const auto ix1 = hn::Min(hn::Add(ix0, one_i), last_x);
-      const auto iy1 = hn::Min(hn::Add(iy0, one_i), last_y);
-      StoreWeights(d, hn::Sub(sx, hn::ConvertTo(d, ix0)), hn::Sub(sy, hn::ConvertTo(d, iy0)), k);
-      const auto r0 = hn::Mul(iy0, row_stride), r1 = hn::Mul(iy1, row_stride);
-      const auto c0 = hn::Mul(ix0, pixel_stride), c1 = hn::Mul(ix1, pixel_stride);
-      hn::Store(hn::Add(r0, c0), di, offset[0]);
-      hn::Store(hn::Add(r0, c1), di, offset[1]);
-      hn::Store(hn::Add(r1, c0), di, offset[2]);
-      hn::Store(hn::Add(r1, c1), di, offset[3]);
-      for (int c = 0; c < 4; ++c) {
-        for (std::size_t i = 0; i < count; ++i) k.p[c][i] = a.input.data() + offset[c][i];
+  const auto warp_group = [&](int y, int x0, std::size_t count) {
+    V sx, sy;
+    FlowPositions(a, y, x0, count, sx, sy);
+    // Border padding: clamp into the image first (PyTorch grid_sample, padding "border").
+    sx = hn::Min(hn::Max(sx, hn::Zero(d)), max_x);
+    sy = hn::Min(hn::Max(sy, hn::Zero(d)), max_y);
+    const auto ix0 = hn::ConvertTo(di, sx);  // truncation = floor for non-negative values
+    const auto iy0 = hn::ConvertTo(di, sy);
+    const auto ix1 = hn::Min(hn::Add(ix0, one_i), last_x);
+    const auto iy1 = hn::Min(hn::Add(iy0, one_i), last_y);
+    StoreWeights(d, hn::Sub(sx, hn::ConvertTo(d, ix0)), hn::Sub(sy, hn::ConvertTo(d, iy0)), k);
+    const auto r0 = hn::Mul(iy0, row_stride), r1 = hn::Mul(iy1, row_stride);
+    const auto c0 = hn::Mul(ix0, pixel_stride), c1 = hn::Mul(ix1, pixel_stride);
+    hn::Store(hn::Add(r0, c0), di, offset[0]);
+    hn::Store(hn::Add(r0, c1), di, offset[1]);
+    hn::Store(hn::Add(r1, c0), di, offset[2]);
+    hn::Store(hn::Add(r1, c1), di, offset[3]);
+    for (int c = 0; c < 4; ++c) {
+      for (std::size_t i = 0; i < count; ++i) k.p[c][i] = a.input.data() + offset[c][i];
+    }
+    Blend(k, count, channels, &a.output(y, x0, 0), a.output.stride(1));
+  };
+  const int out_w = static_cast<int>(a.output.shape(1));
+  const int pass_width = FlowPassWidth(a);
+  for (int x_begin = 0; x_begin < out_w; x_begin += pass_width) {
+    const int x_end = std::min(out_w, x_begin + pass_width);
+    for (int y = a.row_begin; y < a.row_end; ++y) {
+      for (int x0 = x_begin; x0 < x_end; x0 += static_cast<int>(kLanes)) {
+        warp_group(y, x0, std::min<std::size_t>(kLanes, static_cast<std::size_t>(x_end - x0)));
       }
-      Blend(k, count, channels, &a.output(y, x0, 0), a.output.stride(1));
     }
   }
 }

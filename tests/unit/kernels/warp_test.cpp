@@ -114,8 +114,10 @@ class WarpSimd : public ::testing::TestWithParam<Variant> {};
 
 TEST_P(WarpSimd, FlowWarpMatchesTheScalarReference) {
   std::uint32_t seed = 50;
+  // 4 x 203 x 64 and 3 x 57 x 256 are wider than one pass over the rows (192 and 48 columns
+  // there), so the output is written in passes with a partial group at the end of each row.
   for (auto [h, w, c] : {std::tuple{7, 13, 64}, std::tuple{9, 17, 3}, std::tuple{5, 33, 17}, std::tuple{1, 1, 5},
-                         std::tuple{12, 40, 1}}) {
+                         std::tuple{12, 40, 1}, std::tuple{4, 203, 64}, std::tuple{3, 57, 256}}) {
     const auto in = uniform(static_cast<std::size_t>(h * w * c), seed++);
     // Flows up to four times the image size in both directions: out of range on purpose.
     auto flow = uniform(static_cast<std::size_t>(h * w * 2), seed++, -4.0F * static_cast<float>(std::max(h, w)),
