@@ -139,7 +139,7 @@ HWY_NOINLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, s
   // whole group of kLanes cells. Constant trip counts let the compiler unroll every loop
   // and fold the cell offsets into the addressing. Each instantiation is a function of its
   // own: inlined, all twelve made one function too large for GCC to keep the pointers and
-  // accumulators in registers. Together 4.85 -> 4.2 ms on the bench's five-map case (Zen 5,
+  // accumulators in registers. Together 4.85 -> 4.2-4.5 ms on the bench's five-map case (Zen 5,
   // 2026-12-22).
   constexpr bool kFixed = kChunks != 0;
   const std::size_t chunks = kFixed ? kChunks : d_head / kLanes;

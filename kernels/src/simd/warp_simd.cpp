@@ -37,7 +37,7 @@ struct Corners {
 // Whole vectors at vector-aligned addresses are written with non-temporal stores: the
 // output (tens of MB) is not read again soon, and bypassing the cache saves the read for
 // ownership that an ordinary store of a missed line costs, a third of the traffic.
-// kChannels != 0 makes the channel count and alignment compile-time (see BlendCorners).
+// kChannels != 0 makes the channel count compile-time, for aligned outputs only (see Blend).
 template <std::int64_t kChannels>
 HWY_INLINE void BlendWith(const Corners& k, std::size_t count, std::int64_t channels, float* out, std::int64_t out_stride,
                           bool aligned) {
