@@ -57,6 +57,9 @@ set_tests_properties(perception_fusion_warp_mirror PROPERTIES LABELS "perception
 # Growing a trained detector by a backbone block starts from the same outputs (tools/train/test_grow.py).
 add_test(NAME perception_grow_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_grow.py)
 set_tests_properties(perception_grow_mirror PROPERTIES LABELS "perception")
+# The training mirror's fast forms (flat pillar net, stride-2 convolutions) against the textbook ones (tools/train/test_fast_forms.py).
+add_test(NAME perception_fast_forms_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_fast_forms.py)
+set_tests_properties(perception_fast_forms_mirror PROPERTIES LABELS "perception")
 add_test(NAME perception_kitti_shared_data
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/perception/kitti_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(perception_kitti_shared_data PROPERTIES LABELS "perception;cli" SKIP_RETURN_CODE 77)

@@ -25,6 +25,8 @@ import math
 import os
 import re
 import sys
+import warnings
+from typing import NamedTuple
 
 import torch
 import torch.nn as nn
@@ -37,6 +39,8 @@ CLASSES = ("vehicle", "bicycle", "pedestrian")
 BOX_CHANNELS = 8
 BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
 FUSED_DECODER = "fused_decoder"  # the prefix of its tensors; a file without them has none
+# PyTorch 1.13 calls scatter_reduce beta; its "amax" (the pillar max) is what the net needs.
+warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta")
 
 # The same table as runtime/src/perception/profile.cpp (init refuses a weights file whose
 # metadata names another profile; shapes are checked tensor by tensor).
@@ -85,8 +89,16 @@ def _axis_index(v, lo, hi, cell, count):
     return idx, inside
 
 
+class Pillars(NamedTuple):
+    """A sweep grouped into pillars, kept flat: only the points a pillar holds, no padding."""
+    points: torch.Tensor  # (K, 4) the points kept, in sweep order
+    pillar: torch.Tensor  # (K,) the pillar of each kept point
+    counts: torch.Tensor  # (P,) points kept per pillar (at most max_points_per_pillar)
+    cells: torch.Tensor  # (P,) each pillar's cell, row * cols + col
+
+
 def group_points(profile, points):
-    """points (N, 4) float32 -> (pillar_points (P, M, 4), counts (P,), cells (P,)) as the C++ kernel."""
+    """points (N, 4) float32 -> Pillars as the C++ kernel forms them."""
     rows, cols = grid_shape(profile)
     m, max_pillars = profile["max_points_per_pillar"], profile["max_pillars"]
     points = points.to(torch.float32)
@@ -111,28 +123,46 @@ def group_points(profile, points):
     slot[perm] = torch.arange(pillar.numel()) - starts
     ok = (pillar < max_pillars) & (slot < m)
     n_pillars = min(int(order.numel()), max_pillars)
-    out = torch.zeros(n_pillars, m, 4, dtype=torch.float32)
-    out[pillar[ok], slot[ok]] = points[idx[ok]]
-    counts = torch.zeros(n_pillars, dtype=torch.int64).index_add_(0, pillar[ok], torch.ones_like(pillar[ok]))
-    cells = uniq[order[:n_pillars]]
-    return out, counts, cells
+    kept = pillar[ok]
+    counts = torch.zeros(n_pillars, dtype=torch.int64).index_add_(0, kept, torch.ones_like(kept))
+    return Pillars(points[idx[ok]], kept, counts, uniq[order[:n_pillars]])
 
 
-def decorate(profile, pillar_points, counts, cells):
-    """The 10 PointPillars features per slot, zero for empty slots (pillars.hpp)."""
+def decorate(profile, pillars):
+    """The 10 PointPillars features of each kept point (pillars.hpp): x, y, z, intensity, the
+    offsets to its pillar's point mean and to the pillar's centre. -> (K, 10)."""
     rows, cols = grid_shape(profile)
-    m = pillar_points.shape[1]
-    mask = (torch.arange(m).unsqueeze(0) < counts.unsqueeze(1)).unsqueeze(2).float()
-    xyz = pillar_points[:, :, :3]
-    mean = (xyz * mask).sum(1, keepdim=True) / counts.clamp(min=1).view(-1, 1, 1).float()
+    points, pillar, counts, cells = pillars
+    xyz = points[:, :3]
+    sums = torch.zeros(counts.numel(), 3, dtype=torch.float32).index_add_(0, pillar, xyz)
+    mean = sums / counts.clamp(min=1).unsqueeze(1).float()
     cell = torch.tensor(profile["cell"], dtype=torch.float32)
     cx = torch.tensor(profile["x_min"], dtype=torch.float32) + ((cells % cols).float() + 0.5) * cell
     cy = torch.tensor(profile["y_min"], dtype=torch.float32) + ((cells // cols).float() + 0.5) * cell
     z_min, z_max = torch.tensor(profile["z_min"]), torch.tensor(profile["z_max"])
     cz = (z_min + 0.5 * (z_max - z_min)).expand_as(cx)
-    centre = torch.stack([cx, cy, cz], 1).unsqueeze(1)
-    feats = torch.cat([pillar_points, xyz - mean, xyz - centre], 2)
-    return feats * mask
+    centre = torch.stack([cx, cy, cz], 1)
+    return torch.cat([points, xyz - mean[pillar], xyz - centre[pillar]], 1)
+
+
+def _conv3x3_stride2(x, weight):
+    """conv2d(x, weight, stride=2, padding=1) for even H and W in a form PyTorch 1.13 trains
+    several times faster: space-to-depth, then a 2x2 convolution. Output (i, j) reads input
+    rows 2i + d, d in {-1, 0, 1}; with d = 2a + p (a in {-1, 0}, p the row's parity) a 3x3
+    tap becomes a 2x2 tap over the (C, p_row, p_col) channels of pixel_unshuffle, and the
+    combination d = -2 (a = -1, p = 0) is the zero that F.pad puts in front of the kernel.
+    (oneDNN's stride-2 backward ran at 38 GFLOP/s here, the 2x2 form at ~200.)"""
+    o, c = weight.shape[:2]
+    taps = F.pad(weight, (1, 0, 1, 0))  # (O, C, 4, 4): index 2 a' + p, a' = a + 1
+    taps = taps.view(o, c, 2, 2, 2, 2).permute(0, 1, 3, 5, 2, 4).reshape(o, 4 * c, 2, 2)
+    return F.conv2d(F.pad(F.pixel_unshuffle(x, 2), (1, 0, 1, 0)), taps)
+
+
+def _deconv2x2_stride2(x, weight):
+    """conv_transpose2d(x, weight, stride=2) for a 2x2 kernel as a 1x1 convolution to the four
+    outputs of each input pixel, then depth-to-space: the same sums, and PyTorch 1.13's own
+    transposed kernel trains ~1.7x slower here. Weight (Cin, Cout, 2, 2) -> (4 Cout, Cin)."""
+    return F.pixel_shuffle(F.conv2d(x, weight.permute(1, 2, 3, 0).reshape(-1, weight.shape[0], 1, 1)), 2)
 
 
 class ConvBnRelu(nn.Module):
@@ -142,7 +172,12 @@ class ConvBnRelu(nn.Module):
         self.bn = nn.BatchNorm2d(cout, eps=BN_EPS)
 
     def forward(self, x):
-        return F.relu(self.bn(self.conv(x)))
+        even = x.shape[2] % 2 == 0 and x.shape[3] % 2 == 0
+        if self.conv.stride == (2, 2) and self.conv.kernel_size == (3, 3) and even:
+            y = _conv3x3_stride2(x, self.conv.weight)
+        else:
+            y = self.conv(x)
+        return F.relu(self.bn(y))
 
 
 class DeconvBnRelu(nn.Module):
@@ -152,19 +187,47 @@ class DeconvBnRelu(nn.Module):
         self.bn = nn.BatchNorm2d(cout, eps=BN_EPS)
 
     def forward(self, x):
-        return F.relu(self.bn(self.conv(x)))
+        return F.relu(self.bn(_deconv2x2_stride2(x, self.conv.weight)))
 
 
 class PillarFeatureNet(nn.Module):
-    def __init__(self, channels):
+    """Linear (no bias), batch-norm, ReLU, max over a pillar's max_points_per_pillar slots, as
+    PointPillars over a padded (P, M, 10) tensor whose empty slots are zero, but computed on
+    the K kept points only (a sweep fills about an eighth of the slots). An empty slot's linear
+    output is 0, so it enters the batch statistics as a zero row and the max as the
+    normalised value of 0: the same outputs and gradients as the padded tensor
+    (tools/train/test_pillar_net.py checks both against it)."""
+
+    def __init__(self, channels, slots):
         super().__init__()
+        self.slots = slots  # max_points_per_pillar
         self.linear = nn.Linear(10, channels, bias=False)
         self.bn = nn.BatchNorm1d(channels, eps=BN_EPS)
 
-    def forward(self, feats):  # (P, M, 10) -> (P, C)
-        p, m, _ = feats.shape
-        y = self.bn(self.linear(feats.reshape(p * m, 10))).reshape(p, m, -1)
-        return F.relu(y).max(1).values
+    def forward(self, feats, pillar, counts):  # (K, 10), (K,), (P,) -> (P, C)
+        y = self.linear(feats)
+        mean, var = self._statistics(y, counts.numel() * self.slots)
+        scale = self.bn.weight / torch.sqrt(var + self.bn.eps)
+        shift = self.bn.bias - mean * scale  # an empty slot's value
+        rows = torch.where((counts < self.slots).unsqueeze(1), shift.expand(counts.numel(), -1),
+                           torch.full_like(shift, -math.inf).expand(counts.numel(), -1))
+        best = rows.scatter_reduce(0, pillar.unsqueeze(1).expand_as(y), y * scale + shift, "amax", include_self=True)
+        return F.relu(best)
+
+    def _statistics(self, y, slots):
+        """Batch-norm's (mean, biased variance) over all slots in training, where it also
+        updates the running statistics as nn.BatchNorm1d does; the running ones in eval."""
+        if not self.training:
+            return self.bn.running_mean, self.bn.running_var
+        empty = slots - y.shape[0]
+        mean = y.sum(0) / slots
+        var = (((y - mean) ** 2).sum(0) + empty * mean ** 2) / slots
+        with torch.no_grad():
+            m = self.bn.momentum
+            self.bn.running_mean.mul_(1 - m).add_(m * mean)
+            self.bn.running_var.mul_(1 - m).add_(m * var * (slots / max(slots - 1, 1)))
+            self.bn.num_batches_tracked.add_(1)
+        return mean, var
 
 
 class Backbone(nn.Module):
@@ -272,30 +335,30 @@ class PerceptionModel(nn.Module):
         super().__init__()
         self.profile = dict(profile)
         self.rows, self.cols = grid_shape(profile)
-        self.pfn = PillarFeatureNet(profile["pillar_channels"])
+        self.pfn = PillarFeatureNet(profile["pillar_channels"], profile["max_points_per_pillar"])
         self.backbone = Backbone(profile)
         self.decoder = Decoder(profile)
         self.fusion = Fusion(profile)
         self.fused_decoder = Decoder(profile) if fused_decoder else None
 
     def pillarise(self, points):
-        pp, counts, cells = group_points(self.profile, points)
-        return decorate(self.profile, pp, counts, cells), cells
+        pillars = group_points(self.profile, points)
+        return decorate(self.profile, pillars), pillars
 
-    def encode_pillars(self, feats_list, cells_list):
-        """Batched: lists of decorated pillars and their cells -> F (N, D, H, W)."""
+    def encode_pillars(self, feats_list, pillars_list):
+        """Batched: lists of decorated points and their Pillars -> F (N, D, H, W)."""
         p = self.profile["pillar_channels"]
         canvases = []
-        for feats, cells in zip(feats_list, cells_list):
+        for feats, pillars in zip(feats_list, pillars_list):
             canvas = torch.zeros(p, self.rows * self.cols, dtype=torch.float32)
-            if feats.shape[0]:
-                canvas[:, cells] = self.pfn(feats).t()
+            if pillars.counts.numel():
+                canvas[:, pillars.cells] = self.pfn(feats, pillars.pillar, pillars.counts).t()
             canvases.append(canvas.view(p, self.rows, self.cols))
         return self.backbone(torch.stack(canvases))
 
     def encode(self, points):
-        feats, cells = self.pillarise(points)
-        return self.encode_pillars([feats], [cells])
+        feats, pillars = self.pillarise(points)
+        return self.encode_pillars([feats], [pillars])
 
     def decode(self, f):
         return self.decoder(f)

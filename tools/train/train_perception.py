@@ -157,8 +157,8 @@ def to_reference_height(points, sensor_height, reference_height):
 
 class Samples:
     """One sample per (frame, agent): the agent's sweep at the reference height and the boxes
-    it sees. Points are kept and pillarised per step (a pillarised sample is ~10 MB; the
-    grouping costs a tenth of a training step), so random flips come for free."""
+    it sees. Points are kept and pillarised per step (the grouping costs about a tenth of a
+    training step), so random flips come for free."""
 
     def __init__(self, profile, dirs, max_frames, every, agents):
         self.items, self.sources = [], []
@@ -183,14 +183,14 @@ class Samples:
         return len(self.items)
 
     def tensors(self, profile, i, flip):
-        """Decorated pillars, their cells and the targets of sample i (mirrored in y if flip)."""
+        """Decorated points, their Pillars and the targets of sample i (mirrored in y if flip)."""
         points, boxes, classes = self.items[i]
         if flip:
             points = points * np.array([1, -1, 1, 1], np.float32)
             boxes = boxes * np.array([1, -1, 1, 1, 1, 1, -1], np.float32)
-        pp, counts, cells = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
+        pillars = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
         heat, reg, mask = make_targets(profile, boxes, classes)
-        return (sp.decorate(profile, pp, counts, cells), cells, torch.from_numpy(heat), torch.from_numpy(reg),
+        return (sp.decorate(profile, pillars), pillars, torch.from_numpy(heat), torch.from_numpy(reg),
                 torch.from_numpy(mask))
 
 
@@ -307,7 +307,7 @@ class FusionSamples:
         return len(self.items)
 
     def tensors(self, profile, i, augment, noise_m=0.0, noise_rad=0.0):
-        """Sample i: decorated pillars and cells of every agent (ego first), the supporters'
+        """Sample i: decorated points and Pillars of every agent (ego first), the supporters'
         ego-from-supporter pixel matrices (S, 2, 3), targets, and the latencies used.
         augment: latency k ~ U{0..L} (k = 0 where t - k is not available) and pose noise."""
         item = self.items[i]
@@ -336,14 +336,14 @@ class FusionSamples:
                 pose = pose + np.random.normal(0.0, 1.0, 3) * np.array([noise_m, noise_m, noise_rad])
             matrices.append(sp.ego_from_supporter_matrix(profile, ego_pose, pose))
             latencies.append(k)
-        feats, cells = [], []
+        feats, pillars = [], []
         for points in clouds:
-            pp, counts, c = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
-            feats.append(sp.decorate(profile, pp, counts, c))
-            cells.append(c)
+            grouped = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
+            feats.append(sp.decorate(profile, grouped))
+            pillars.append(grouped)
         heat, reg, mask = make_targets(profile, item["boxes"], item["classes"])
         mats = torch.stack(matrices) if matrices else torch.zeros(0, 2, 3)
-        return (feats, cells, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies)
+        return (feats, pillars, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies)
 
 
 def fuse(model, items, grad):
