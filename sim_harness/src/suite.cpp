@@ -104,6 +104,7 @@ void describe_route(json& j, const RouteOutcome& o, const OcclusionRule& rule) {
   j["occlusion"] = occlusion_json(o.occlusion, rule);
   j["sim_s"] = o.sim_s;
   j["expert_decisions"] = reasons_json(o);
+  j["gridlocks_cleared"] = o.gridlocks_cleared;
   j["driver"] = std::string(to_string(o.driver));
   if (o.driver == EgoDriver::kExpertThroughCan) {
     const CanActuationStats& a = o.actuation;
@@ -227,9 +228,14 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
       } else {
         w.set_control(sc.ego, plan.control);
       }
+      w.report_obstruction(sc.ego, plan.obstruction);
       ++out.expert_reasons[static_cast<std::size_t>(plan.reason)];
-      for (Expert& e : supporters)
-        if (w.agent(e.agent()).active) w.set_control(e.agent(), e.drive(w).control);
+      for (Expert& e : supporters) {
+        if (!w.agent(e.agent()).active) continue;
+        const ExpertOutput supporter = e.drive(w);
+        w.set_control(e.agent(), supporter.control);
+        w.report_obstruction(e.agent(), supporter.obstruction);
+      }
     }
     if (can_ego) w.set_control(sc.ego, can_ego->step(w.time_s()));
     w.step();
@@ -248,6 +254,7 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
   out.sim_s = w.time_s();
   out.steps = w.steps();
   out.sweeps = w.counters().sweeps;
+  out.gridlocks_cleared = w.counters().gridlocks_cleared;
   if (can_ego) out.actuation = can_ego->stats();
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return out;
@@ -284,6 +291,9 @@ std::string suite_outcome_json(const SuiteOutcome& s, const RunOptions& options)
   j["occluded_share"] = s.occlusion.occluded_share();
   j["occlusion"] = occlusion_json(s.occlusion, options.occlusion);
   j["occlusion_rule"] = rule_json(options.occlusion);
+  std::uint64_t cleared = 0;
+  for (const RouteOutcome& r : s.routes) cleared += r.gridlocks_cleared;
+  j["gridlocks_cleared"] = cleared;
   j["sensing_every_n_frames"] = options.world.sensing.every_n_frames;
   return j.dump(2);
 }

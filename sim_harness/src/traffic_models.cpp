@@ -31,4 +31,40 @@ bool accepts_gap(const GapAcceptance& g, double our_time_to_clear, double their_
   return their_time_to_arrive > our_time_to_clear + g.critical_gap;
 }
 
+namespace {
+
+int link_of(std::span<const HeldLink> links, std::uint32_t id) noexcept {
+  if (id == 0) return -1;
+  for (std::size_t i = 0; i < links.size(); ++i)
+    if (links[i].id == id) return static_cast<int>(i);
+  return -1;
+}
+
+// The ring through `start` when every link on it has been held for `patience_s`: the index of
+// its newest member that may leave (-1 if none may), or -2 when there is no such ring.
+int ring_through(std::span<const HeldLink> links, std::size_t start, double patience_s) noexcept {
+  int newest = -1;
+  std::size_t at = start;
+  for (std::size_t hops = 0; hops < links.size(); ++hops) {
+    const HeldLink& l = links[at];
+    if (l.held_s < patience_s) return -2;
+    if (l.may_leave && (newest < 0 || l.id > links[static_cast<std::size_t>(newest)].id)) newest = static_cast<int>(at);
+    const int next = link_of(links, l.held_by);
+    if (next < 0) return -2;
+    at = static_cast<std::size_t>(next);
+    if (at == start) return newest;
+  }
+  return -2;  // a chain into a ring that `start` is not on
+}
+
+}  // namespace
+
+int gridlock_to_clear(std::span<const HeldLink> links, double patience_s) noexcept {
+  for (std::size_t start = 0; start < links.size(); ++start) {
+    const int pick = ring_through(links, start, patience_s);
+    if (pick >= 0) return pick;
+  }
+  return -1;
+}
+
 }  // namespace s2d::sim

@@ -17,6 +17,8 @@ constexpr double kFootwayJoin = 1.5;      // sidewalk pieces whose ends are this
 constexpr double kZebraSnap = 1.0;        // a zebra's end lies on a sidewalk within this
 constexpr double kSourceClearance = 12.0; // a traffic source emits only with nobody this close
 constexpr double kPathReserve = 60.0;     // lane followers keep this much path beyond their look-ahead
+constexpr double kHeldSpeed = 1.0;        // m/s: at most creeping, for the gridlock test
+constexpr double kHeldGap = 4.0;          // m: a body this close ahead holds a standing road user
 
 std::size_t idx(int i) noexcept { return static_cast<std::size_t>(i); }
 Vec2 heading_vector(double yaw) noexcept { return {std::cos(yaw), std::sin(yaw)}; }
@@ -162,6 +164,8 @@ struct World::Mover {
   int connector = -1;     // the connector of the arrival stamp below
   double arrival_s = 0.0;
   double waiting_s = 0.0;
+  std::uint32_t held_by = 0;  // the body standing in its way while it stands still (0: none)
+  double held_s = 0.0;        // how long it has stood held by that body
 };
 
 // The footways as a graph: sidewalk pieces joined where their ends meet, and the zebras
@@ -287,6 +291,7 @@ int World::add_agent(AgentRole role, const Pose2& rear_axle, double speed, const
   localisers_.emplace_back(root_, a.track_id, config_.localisation);
   agents_.push_back(std::move(a));
   agent_movers_.push_back({});
+  agent_obstruction_.push_back(0);
   if (role == AgentRole::kEgo && ego_ < 0) ego_ = agents_.back().index;
   return agents_.back().index;
 }
@@ -331,6 +336,7 @@ int World::add_rsu(const RsuSite& site) {
   localisers_.emplace_back(root_, a.track_id, config_.localisation);
   agents_.push_back(std::move(a));
   agent_movers_.push_back({});
+  agent_obstruction_.push_back(0);
   return agents_.back().index;
 }
 
@@ -448,6 +454,11 @@ void World::set_control(int agent, const VehicleControl& control) noexcept {
   agents_[idx(agent)].control = control;
 }
 
+void World::report_obstruction(int agent, std::uint32_t track_id) noexcept {
+  if (agent < 0 || idx(agent) >= agents_.size()) return;
+  agent_obstruction_[idx(agent)] = track_id;
+}
+
 const Actor* World::find_actor(std::uint32_t track_id) const noexcept {
   for (const Actor& a : actors_)
     if (a.track_id == track_id) return &a;
@@ -492,6 +503,7 @@ void World::step() {
   ++steps_;
   run_sources();
   despawn_far();
+  clear_gridlocks();
   rebuild_objects();
   detect_contacts();
   sensed_last_step_ = false;
@@ -723,6 +735,13 @@ void World::update_lane_follower(std::size_t i, double dt) {
   }
   if (l.path.size() == 1) l.station = std::min(l.station, net.lane(l.path.front()).length());
   a.speed = v_next;
+  // Held: at most creeping, with a body (not a predicted crossing) close in its way; the
+  // pointer clear_gridlocks() follows. Creeping counts: road users in a gridlock inch into
+  // each other's gaps and stop again, never faster than a walk.
+  Mover& m = movers_[i];
+  const bool held = v_next < kHeldSpeed && leader.found && !leader.predicted && leader.gap < kHeldGap;
+  m.held_s = held && m.held_by == leader.id ? m.held_s + dt : 0.0;
+  m.held_by = held ? leader.id : 0;
   place_on_lane(a);
 }
 
@@ -913,6 +932,11 @@ void World::update_agents(double dt) {
     if (!a.active || !a.is_vehicle()) continue;
     const Vec2 before = a.body().pose.position();
     a.state = sim::step(a.params, a.state, a.control, dt);
+    Mover& m = agent_movers_[idx(a.index)];
+    const std::uint32_t holder = agent_obstruction_[idx(a.index)];
+    const bool held = a.state.speed_m_s < kHeldSpeed && holder != 0;
+    m.held_s = held && m.held_by == holder ? m.held_s + dt : 0.0;
+    m.held_by = held ? holder : 0;
     if (!a.has_route) continue;
     const Vec2 after = a.body().pose.position();
     advance_route_track(a.track, after, std::max(10.0, 2.0 * norm(after - before)));
@@ -939,6 +963,35 @@ void World::run_sources() {
     add_vehicle(spawn);
     source_next_[k] = time_s_ + s.interval_s;
   }
+}
+
+void World::clear_gridlocks() {
+  const double patience = config_.traffic.gridlock_clear_s;
+  if (!(patience > 0.0)) return;
+  held_scratch_.clear();
+  for (std::size_t i = 0; i < actors_.size(); ++i) {
+    const Actor& a = actors_[i];
+    if (a.active) held_scratch_.push_back({a.track_id, movers_[i].held_by, movers_[i].held_s, !a.event});
+  }
+  for (const Agent& a : agents_) {
+    const Mover& m = agent_movers_[idx(a.index)];
+    if (a.active && a.is_vehicle()) held_scratch_.push_back({a.track_id, m.held_by, m.held_s, false});
+  }
+  // The newest of the ring leaves (the same choice in every run), as the last one into a
+  // blocked box is the one that backs out in town.
+  const int pick = gridlock_to_clear(held_scratch_, patience);
+  if (pick < 0) return;
+  const std::uint32_t leaving = held_scratch_[idx(pick)].id;
+  for (std::size_t i = 0; i < actors_.size(); ++i)
+    if (actors_[i].track_id == leaving) actors_[i].active = false;
+  for (std::vector<Mover>* movers : {&movers_, &agent_movers_}) {
+    for (Mover& m : *movers) {
+      if (m.held_by != leaving) continue;
+      m.held_by = 0;
+      m.held_s = 0.0;
+    }
+  }
+  ++counters_.gridlocks_cleared;
 }
 
 void World::despawn_far() {

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <fstream>
 #include <memory>
+#include <span>
 #include <optional>
 #include <string>
 #include <vector>
@@ -113,6 +114,15 @@ void print_occlusion(std::FILE* out, const sim::OcclusionStats& o, const sim::Oc
   }
 }
 
+// Said whenever it happened: the world removed background road users to undo a gridlock.
+void print_gridlocks(std::FILE* out, std::span<const RouteOutcome> routes) {
+  std::uint64_t cleared = 0;
+  for (const RouteOutcome& r : routes) cleared += r.gridlocks_cleared;
+  if (cleared == 0) return;
+  std::fprintf(out, "gridlocks cleared: %llu (a ring of background road users holding each other up; the newest left the world)\n",
+               static_cast<unsigned long long>(cleared));
+}
+
 void print_table_head(std::FILE* out) {
   std::fprintf(out, "%-9s %-22s %6s %6s %6s  %-16s %3s %3s %3s %6s %5s\n", "route", "scenario", "RC", "IP", "DS", "end",
                "ped", "veh", "lay", "length", "occl");
@@ -212,6 +222,7 @@ int sil_run(int argc, const char* const* argv) {
   print_table_head(table);
   print_route_row(table, *outcome);
   if (options.world.sensing.enabled) print_occlusion(table, outcome->occlusion, options.occlusion);
+  print_gridlocks(table, {&*outcome, 1});
   print_speed(stderr, outcome->sim_s, outcome->wall_s, outcome->sweeps);
   if (!render_dir.empty()) std::fprintf(stderr, "%d pictures in %s\n", pictures, render_dir.c_str());
   if (!render_problem.empty()) {
@@ -272,6 +283,7 @@ int sil_suite(int argc, const char* const* argv) {
                s.routes, std::string(sim::to_string(options.rules)).c_str(), s.route_completion, s.infraction_penalty,
                s.driving_score, s.collisions_per_km, s.mean_speed_m_s);
   print_occlusion(table, suite.occlusion, options.occlusion);
+  print_gridlocks(table, suite.routes);
   std::fprintf(table, "%s\n", std::string(sim::kTrafficControlNote).c_str());
   print_speed(stderr, sim_s, wall_s, sweeps);
   if (!sink.write(sim::suite_outcome_json(suite, options))) {

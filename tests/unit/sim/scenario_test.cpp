@@ -276,6 +276,24 @@ TEST(Suite, ARunIsDeterministicAndReportsItsScores) {
   EXPECT_EQ(a->result.infractions.collisions_pedestrian + a->result.infractions.collisions_vehicle, 0u);
 }
 
+TEST(Suite, AGridlockOfBackgroundTrafficIsClearedAndTheEgoGoesOn) {
+  // Route 13 of the suite (seed 1): three vehicles turning and crossing in an arterial 4-way
+  // stand nose to side in a ring, the ego queued behind them; without the safety net the
+  // ego is blocked for good.
+  const RouteSpec spec = route_suite(*sil_town(), 1, 14).back();
+  RunOptions o;
+  o.world.sensing.enabled = false;
+  auto cleared = run_route(sil_town(), spec, o);
+  o.world.traffic.gridlock_clear_s = 0.0;
+  auto stuck = run_route(sil_town(), spec, o);
+  ASSERT_TRUE(cleared.has_value() && stuck.has_value());
+  EXPECT_EQ(stuck->result.end, RouteEnd::kAgentBlocked);
+  EXPECT_EQ(stuck->gridlocks_cleared, 0u);
+  EXPECT_EQ(cleared->result.end, RouteEnd::kCompleted);
+  EXPECT_GE(cleared->gridlocks_cleared, 1u);
+  EXPECT_EQ(cleared->result.infractions.collisions_pedestrian + cleared->result.infractions.collisions_vehicle, 0u);
+}
+
 TEST(DatasetRecorder, EgoFirstNoEgoBoxAndVisibilityFollowsTheBoxes) {
   RunOptions o;
   o.world.sensing.every_n_frames = 5;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace s2d::sim {
 namespace {
@@ -44,6 +45,35 @@ TEST(TrafficModels, StoppingAndGapAcceptance) {
   GapAcceptance g;
   EXPECT_TRUE(accepts_gap(g, 2.0, 5.0));
   EXPECT_FALSE(accepts_gap(g, 2.0, 4.0));
+}
+
+TEST(TrafficModels, AGridlockIsARingOfRoadUsersHeldLongEnough) {
+  // 7 held by 3, 3 by 9, 9 by 7: a ring, everyone held 6 s.
+  std::vector<HeldLink> ring{{7, 3, 6.0}, {3, 9, 6.0}, {9, 7, 6.0}};
+  EXPECT_EQ(gridlock_to_clear(ring, 5.0), 2) << "the newest (id 9) leaves";
+  EXPECT_EQ(gridlock_to_clear(ring, 6.5), -1) << "not held long enough yet";
+  ring[1].held_s = 4.9;
+  EXPECT_EQ(gridlock_to_clear(ring, 5.0), -1) << "one member just started to wait: not a ring of waiters";
+  ring[1].held_s = 6.0;
+  ring[2].may_leave = false;
+  EXPECT_EQ(gridlock_to_clear(ring, 5.0), 0) << "an event road user stays: the next newest (id 7) leaves";
+  for (HeldLink& l : ring) l.may_leave = false;
+  EXPECT_EQ(gridlock_to_clear(ring, 5.0), -1) << "nobody may leave";
+
+  // A queue: 4 behind 5 behind 6, and 6 waits for a body that is not a road user here (an
+  // agent, or nobody): no ring, however long they wait.
+  const std::vector<HeldLink> queue{{4, 5, 60.0}, {5, 6, 60.0}, {6, 99, 60.0}};
+  EXPECT_EQ(gridlock_to_clear(queue, 5.0), -1);
+  const std::vector<HeldLink> unheld{{4, 5, 60.0}, {5, 0, 60.0}};
+  EXPECT_EQ(gridlock_to_clear(unheld, 5.0), -1);
+
+  // Two queued behind a ring of two (10 <-> 11): only the ring's newest leaves, not the
+  // newest of the queue (id 40).
+  const std::vector<HeldLink> tail{{40, 30, 9.0}, {30, 10, 9.0}, {10, 11, 9.0}, {11, 10, 9.0}};
+  EXPECT_EQ(gridlock_to_clear(tail, 5.0), 3);
+  // Two standing nose to nose are the smallest ring.
+  EXPECT_EQ(gridlock_to_clear(std::vector<HeldLink>{{2, 1, 5.0}, {1, 2, 5.0}}, 5.0), 0);
+  EXPECT_EQ(gridlock_to_clear({}, 5.0), -1);
 }
 
 }  // namespace

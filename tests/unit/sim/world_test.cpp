@@ -130,7 +130,10 @@ TEST(World, IdmFollowingInADenseLaneHasNoRearEndCollisions) {
 }
 
 TEST(World, IntersectionsFlowWithoutDeadlockOverALongRun) {
-  World w = make_world(3);
+  // The rules of the road alone, without the gridlock safety net.
+  WorldConfig config = quiet_config();
+  config.traffic.gridlock_clear_s = 0.0;
+  World w = make_world(3, config);
   populate_traffic(w, 60, 10.0, 3);
   std::string what;
   int overlaps = 0;
@@ -157,6 +160,7 @@ TEST(World, IntersectionsFlowWithoutDeadlockOverALongRun) {
               total / static_cast<double>(odometer.size()), stuck_worst,
               static_cast<unsigned long long>(w.counters().overtakes_started));
   EXPECT_EQ(overlaps, 0) << what;
+  EXPECT_EQ(w.counters().gridlocks_cleared, 0u);
   // Everybody keeps moving: no vehicle stands for more than a minute, and on average they
   // cover most of the distance free driving would.
   EXPECT_LT(stuck_worst, 60.0);

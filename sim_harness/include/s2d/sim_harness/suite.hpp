@@ -115,6 +115,7 @@ struct RouteOutcome {
   double sim_s = 0.0;
   std::uint64_t steps = 0;
   std::uint64_t sweeps = 0;
+  std::uint64_t gridlocks_cleared = 0;  // background rings broken (TrafficParams::gridlock_clear_s)
   std::array<std::uint64_t, 7> expert_reasons{};  // decisions by ExpertReason
   EgoDriver driver = EgoDriver::kExpert;
   CanActuationStats actuation;  // EgoDriver::kExpertThroughCan only

@@ -2,6 +2,9 @@
 // The longitudinal models of background traffic, as pure functions of the situation so they
 // can be tested by hand and reused by every actor kind.
 
+#include <cstdint>
+#include <span>
+
 namespace s2d::sim {
 
 // Intelligent Driver Model (Treiber, Hennecke, Helbing, Phys. Rev. E 62, 2000):
@@ -31,5 +34,18 @@ struct GapAcceptance {
   double critical_gap = 2.5;  // s
 };
 [[nodiscard]] bool accepts_gap(const GapAcceptance& g, double our_time_to_clear, double their_time_to_arrive) noexcept;
+
+// Gridlock: road users that each stand held by the next one's body in their way, round a
+// ring, wait for ever: no rule of the road undoes it.
+struct HeldLink {
+  std::uint32_t id = 0;       // the road user's track id
+  std::uint32_t held_by = 0;  // the track id of the body holding it up (0: not held)
+  double held_s = 0.0;        // how long it has been held by that body without a break
+  bool may_leave = true;      // false: never removed (a scenario's event road user)
+};
+// The index in `links` of the road user to take out to undo a gridlock: the newest (highest
+// id) that may leave, of the first ring (by index) whose members have all been held for at
+// least `patience_s`; -1 when there is none. Road users queued behind a ring are not in it.
+[[nodiscard]] int gridlock_to_clear(std::span<const HeldLink> links, double patience_s) noexcept;
 
 }  // namespace s2d::sim

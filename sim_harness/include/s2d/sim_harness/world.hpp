@@ -144,6 +144,14 @@ struct TrafficParams {
   double walker_give_up_s = 20.0;
   RightOfWayParams right_of_way;
   double despawn_distance_m = 0.0;     // background vehicles farther from the ego leave (0: never)
+  // Road users that hold each other up in a ring (each at most creeping with the next one's
+  // body close in its path, the last with the first's) for this long are a gridlock that no
+  // rule of the road undoes: the newest background road user of the ring leaves the world
+  // (0: never). Agents count as links of a ring (report_obstruction) but never leave; a ring of agents alone stays. CARLA's traffic manager
+  // does the same for vehicles stuck 90 s (VehicleRemoval::BLOCKED_TIME_THRESHOLD); a ring is
+  // a sure gridlock, so it need not wait as long, and must not: the ego queued behind one is
+  // "blocked" after 30 s.
+  double gridlock_clear_s = 5.0;
 };
 
 struct WorldConfig {
@@ -223,6 +231,9 @@ class World {
   void add_traffic_source(const TrafficSource& source);
 
   void set_control(int agent, const VehicleControl& control) noexcept;
+  // What the agent's driver keeps its distance to or yields to (track id, 0: nothing), so that
+  // the gridlock test sees rings through agents too; agents themselves never leave.
+  void report_obstruction(int agent, std::uint32_t track_id) noexcept;
   void set_sensing(const SensingConfig& sensing) noexcept { config_.sensing = sensing; }
 
   // ---- time ----------------------------------------------------------------------------------
@@ -263,6 +274,7 @@ class World {
     std::uint64_t sweeps = 0;
     std::uint64_t overtakes_started = 0;
     std::uint64_t zebra_crossings = 0;
+    std::uint64_t gridlocks_cleared = 0;  // rings of background road users broken (gridlock_clear_s)
   };
   [[nodiscard]] const Counters& counters() const noexcept { return counters_; }
 
@@ -288,6 +300,7 @@ class World {
   void update_agents(double dt);
   void run_sources();
   void despawn_far();
+  void clear_gridlocks();
   void detect_contacts();
   void sense();
 
@@ -334,6 +347,8 @@ class World {
   std::vector<Contact> contacts_;
   std::vector<PathSample> path_scratch_;
   std::vector<PathSample> long_path_scratch_;
+  std::vector<HeldLink> held_scratch_;
+  std::vector<std::uint32_t> agent_obstruction_;  // by agent, from report_obstruction()
 
   std::unique_ptr<Lidar> lidar_;
   std::vector<LidarTarget> targets_;
