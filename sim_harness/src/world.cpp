@@ -18,7 +18,7 @@ constexpr double kZebraSnap = 1.0;        // a zebra's end lies on a sidewalk wi
 constexpr double kSourceClearance = 12.0; // a traffic source emits only with nobody this close
 constexpr double kPathReserve = 60.0;     // lane followers keep this much path beyond their look-ahead
 constexpr double kHeldSpeed = 1.0;        // m/s: at most creeping, for the gridlock test
-constexpr double kHeldGap = 4.0;          // m: a body this close ahead holds a standing road user
+constexpr double kHeldGap = 4.0;          // m: a body this close ahead holds a creeping road user
 
 std::size_t idx(int i) noexcept { return static_cast<std::size_t>(i); }
 Vec2 heading_vector(double yaw) noexcept { return {std::cos(yaw), std::sin(yaw)}; }
@@ -164,8 +164,8 @@ struct World::Mover {
   int connector = -1;     // the connector of the arrival stamp below
   double arrival_s = 0.0;
   double waiting_s = 0.0;
-  std::uint32_t held_by = 0;  // the body standing in its way while it stands still (0: none)
-  double held_s = 0.0;        // how long it has stood held by that body
+  std::uint32_t held_by = 0;  // what holds it up while it is at most creeping (0: nothing)
+  double held_s = 0.0;        // how long that same body has held it
 };
 
 // The footways as a graph: sidewalk pieces joined where their ends meet, and the zebras

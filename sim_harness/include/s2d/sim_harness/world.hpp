@@ -147,10 +147,10 @@ struct TrafficParams {
   // Road users that hold each other up in a ring (each at most creeping with the next one's
   // body close in its path, the last with the first's) for this long are a gridlock that no
   // rule of the road undoes: the newest background road user of the ring leaves the world
-  // (0: never). Agents count as links of a ring (report_obstruction) but never leave; a ring of agents alone stays. CARLA's traffic manager
-  // does the same for vehicles stuck 90 s (VehicleRemoval::BLOCKED_TIME_THRESHOLD); a ring is
-  // a sure gridlock, so it need not wait as long, and must not: the ego queued behind one is
-  // "blocked" after 30 s.
+  // (0: never). Agents are links of a ring (report_obstruction) but never leave, so a ring
+  // of agents alone stays. CARLA's traffic manager removes vehicles stuck for 90 s
+  // (VehicleRemoval::BLOCKED_TIME_THRESHOLD); a ring is a sure gridlock, so it need not wait
+  // as long, and must not: the ego queued behind one is "blocked" after 30 s.
   double gridlock_clear_s = 5.0;
 };
 
