@@ -25,12 +25,19 @@ src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 s2d=${S2D:-$src/build/release/tools/s2d}
 work=${1:-$src/build/train}
 py=/usr/bin/python3  # Debian's PyTorch; the python3 on PATH may lack it
-# jemalloc, never returning what it frees: under its default decay every step's fresh
-# full-resolution maps cost first-touch page faults (half the CPU time in the kernel, a
-# fusion step 7x slower here).
+# Allocators that keep what they free, so that a step's fresh maps do not cost first-touch
+# page faults anew (under jemalloc's default decay half the CPU time went to the kernel and
+# a fusion step ran 7x slower). The fusion stage: jemalloc told never to return memory. The
+# detector stage: glibc kept from returning memory (no trim, mmap only above 32 MB), because
+# its many differently sized per-sweep tensors fragment jemalloc without decay: 6 MB more
+# each step, 24 GB and the OOM killer in the 6th epoch (2026-12-22); glibc's heap stays at
+# 2.2 GB, as fast (80 ms a sample against jemalloc's 83-86, glibc's defaults 98-106).
+detector_py="env MALLOC_MMAP_THRESHOLD_=33554432 MALLOC_TRIM_THRESHOLD_=17179869184 MALLOC_TOP_PAD_=268435456 $py"
+fusion_py=$py
 jemalloc=/usr/lib/x86_64-linux-gnu/libjemalloc.so.2
-[ -f "$jemalloc" ] && py="env LD_PRELOAD=$jemalloc MALLOC_CONF=dirty_decay_ms:-1,muzzy_decay_ms:-1 $py"
-train="$py $src/tools/train/train_perception.py"
+[ -f "$jemalloc" ] && fusion_py="env LD_PRELOAD=$jemalloc MALLOC_CONF=dirty_decay_ms:-1,muzzy_decay_ms:-1 $py"
+train_detector="$detector_py $src/tools/train/train_perception.py"
+train_fusion="$fusion_py $src/tools/train/train_perception.py"
 [ -x "$s2d" ] || { echo "no $s2d: build first (tools/dev.sh build)" >&2; exit 2; }
 mkdir -p "$work"
 
@@ -46,24 +53,24 @@ resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
 # grown detector starts where the first left off) and trained on for 3 epochs.
 shallow="$work/detector_blocks1"
 if [ ! -f "$shallow/perception_default.safetensors" ]; then
-  $train --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 12 --batch 4 --lr 2e-3 \
+  $train_detector --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 12 --batch 4 --lr 2e-3 \
     --seed 1 --down-blocks 1 --note "ego detector, every agent's sweeps" $(resume "$shallow")
 fi
 detector="$work/detector"
 if [ ! -f "$detector/perception_default.safetensors" ]; then
-  $train --init "$shallow/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
+  $train_detector --init "$shallow/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
     --out "$detector" --epochs 3 --batch 4 --lr 5e-4 --seed 1 \
     --note "ego detector grown by a second extra stride-2 block (identity at start), trained on" $(resume "$detector")
 fi
 fusion="$work/fusion"
 if [ ! -f "$fusion/perception_default.safetensors" ]; then
-  $train --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
+  $train_fusion --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
     --every 6 --out "$fusion" --epochs 4 --seed 1 \
     --note "fusion (query projection, feed-forward layer) on the frozen detector" $(resume "$fusion")
 fi
 fused="$work/fused_decoder"
 if [ ! -f "$fused/perception_default.safetensors" ]; then
-  $train --stage fusion --fused-decoder --init "$fusion/perception_default.safetensors" --train "$work/train1" \
+  $train_fusion --stage fusion --fused-decoder --init "$fusion/perception_default.safetensors" --train "$work/train1" \
     --val "$work/val2" --every 6 --out "$fused" --epochs 4 --seed 1 \
     --note "the fused map's own decoder (from the ego's) trained with the fusion layer" $(resume "$fused")
 fi
