@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# Retrains the committed perception weights (runtime/models/perception_default.safetensors)
-# from nothing but the SIL harness, with the settings that made them:
+# Trains perception weights (runtime/models/perception_default.safetensors) from nothing but
+# the SIL harness, with the steps that made the committed ones (those continued earlier runs
+# at two of the steps and score higher than a run from nothing: README, "Training and
+# evaluating the perception model"):
 #   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
 #   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame:
@@ -11,12 +13,12 @@
 #      layer for 4 epochs more, the ego's decoder frozen;
 #   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# About 70 minutes on 2 cores of the Zen 5 host of 2026-12-20/22 (datasets ~1.5, the detector
-# ~40 for its first 12 epochs and 8.4 for the grown 3 (2.8 an epoch, measured 2026-12-22),
-# the fusion ~6, the fused decoder 6 (1.5 an epoch), the evaluation 7): training alone about
-# 61. On a slower host (AMD EPYC family 23, AVX2 only;
-# 2026-12-21) a detector epoch took 9.6 minutes with the grown backbone (11.7 for the first
-# kind beside other work) and a fusion epoch 4.9, so the whole recipe takes about 3 hours
+# Measured from nothing on the 2 cores of the Zen 5 host (2026-12-22, nothing else running):
+# 46 minutes in all, training alone 40.7 (datasets 1.2, detector 22.6 + 6.0 for the grown 3
+# epochs, fusion 6.0, fused decoder 6.1, evaluation 7.6); about 61 minutes of training
+# before the mirror's faster forms of that day. On a slower host (AMD EPYC family 23, AVX2
+# only; 2026-12-21, before those forms) a detector epoch took 9.6 minutes with the grown
+# backbone and a fusion epoch 4.9, so the whole recipe took about 3 hours
 # there. Every stage checkpoints every epoch, and running this again continues where it
 # stopped (datasets and stages already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
