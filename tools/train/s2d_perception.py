@@ -196,7 +196,7 @@ class PillarFeatureNet(nn.Module):
     the K kept points only (a sweep fills about an eighth of the slots). An empty slot's linear
     output is 0, so it enters the batch statistics as a zero row and the max as the
     normalised value of 0: the same outputs and gradients as the padded tensor
-    (tools/train/test_pillar_net.py checks both against it)."""
+    (tools/train/test_fast_forms.py checks it against the padded form)."""
 
     def __init__(self, channels, slots):
         super().__init__()
