@@ -45,7 +45,7 @@ def padded_reference(net, feats, pillars):
     return F.relu(y).max(1).values
 
 
-def sweep(generator, n, profile):
+def sweep(generator, n):
     """Points crowded into few cells, so that many pillars overflow their M slots."""
     xy = (torch.rand(n, 2, generator=generator) - 0.5) * torch.tensor([6.0, 3.0])
     z = torch.rand(n, 1, generator=generator) * 3.0 - 2.5
@@ -101,7 +101,7 @@ def main():
     torch.manual_seed(3)
     g = torch.Generator().manual_seed(5)
     profile = sp.PROFILES["default"]
-    pillars = sp.group_points(profile, sweep(g, 6000, profile))
+    pillars = sp.group_points(profile, sweep(g, 6000))
     feats = sp.decorate(profile, pillars)
     m = profile["max_points_per_pillar"]
     check("some pillars are full and some are not",
