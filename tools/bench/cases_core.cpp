@@ -221,6 +221,8 @@ std::vector<BenchCase> core_cases(const kernels::KernelTable& table, platform::A
   cases.push_back(flow_warp(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64));
   cases.push_back(affine_warp(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64));
   cases.push_back(attention(table, arena, 96, 288, 64, 5, 8, true));
+  // The core of the case above alone: its heads narrower than a vector.
+  cases.push_back(attention(table, arena, 96, 288, 64, 5, 8, false));
   cases.push_back(attention(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64, 5, 1, false));
   cases.push_back(attention_floor(arena, quick ? 96 : 192, quick ? 288 : 576, 64, 5));
   cases.push_back(max_pool(table, arena, quick ? 96 : 192, quick ? 288 : 576, 64));

@@ -37,6 +37,11 @@ using PeerKey = std::pair<std::string, std::string>;  // name, shape
 using PeerTable = std::map<PeerKey, std::map<std::string, PeerTiming>>;  // -> peer -> timing
 
 // Runs tools/bench/peers.py once cold and once warm (under jemalloc when it is installed).
+// Warm means jemalloc never returns freed memory (MALLOC_CONF decay -1): by default it gives
+// allocations above 8 MiB (`oversize_threshold`) to an arena that purges at once, so each
+// fresh 28 MB output was page-faulted anew and the "warm" conv, warps and pooling at
+// 192 x 576 ran 3-20x slower than cold under glibc (measured 2026-12-22: conv 108 against
+// 36 ms, max pooling 35 against 1.6 ms), which inflated their warm ratios.
 bool torch_peers(const BenchOptions& options, PeerTable& table) {
   const std::string script = source_dir() + "/tools/bench/peers.py";
   std::string names;
@@ -45,7 +50,9 @@ bool torch_peers(const BenchOptions& options, PeerTable& table) {
     std::string command = "/usr/bin/python3 " + script + " --json" + (warm ? " --warm" : "") +
                           (options.quick ? " --quick" : "") + (names.empty() ? "" : " --names " + names);
     const char* jemalloc = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2";
-    if (warm && std::ifstream(jemalloc).good()) command = std::string("LD_PRELOAD=") + jemalloc + " " + command;
+    if (warm && std::ifstream(jemalloc).good()) {
+      command = std::string("LD_PRELOAD=") + jemalloc + " MALLOC_CONF=dirty_decay_ms:-1,muzzy_decay_ms:-1 " + command;
+    }
     const std::string output = output_of(command, "s2d bench kernels");
     if (output.empty()) return false;
     for (const auto& r : json::parse(output)) {

@@ -9,7 +9,9 @@ what the C++ case of the same name and shape does.
 
 cold (default): as a user runs it: the default allocator and a fresh output every call.
 --warm: outputs reused: `out=` where the operation has it; the caller also runs this process
-under jemalloc (LD_PRELOAD) so that freed outputs are reused instead of page-faulted anew.
+under jemalloc (LD_PRELOAD) told never to return freed memory (MALLOC_CONF
+dirty_decay_ms:-1,muzzy_decay_ms:-1), so that freed outputs are reused instead of
+page-faulted anew; jemalloc's default purges allocations above 8 MiB at once.
 """
 
 import argparse
@@ -106,6 +108,24 @@ def attention_plain(h, w, c, agents, heads, warm):
     return run
 
 
+def attention_heads(h, w, c, agents, heads, warm):
+    # The same per head: channels split into heads as nn.MultiheadAttention splits them
+    # (head-major), the agents of a cell and head as one batch of the matmuls.
+    cells, d = h * w, c // heads
+    x = torch.randn(cells, agents, c)
+    conf = torch.rand(cells, 1, 1, agents)
+    xh = x.view(cells, agents, heads, d).transpose(1, 2)  # cells, heads, agents, d
+    q = xh[:, :, 0:1, :]
+    out = torch.empty(cells, heads, 1, d) if warm else None
+    scale = 1.0 / math.sqrt(d)
+
+    def run():
+        scores = torch.matmul(q, xh.transpose(-1, -2)) * scale
+        attn = torch.softmax(scores, dim=-1) * conf
+        return torch.matmul(attn, xh, out=out) if warm else torch.matmul(attn, xh)
+    return run
+
+
 def attention_proj(h, w, c, agents, heads, warm):
     cells = h * w
     mha = torch.nn.MultiheadAttention(c, heads)
@@ -133,6 +153,7 @@ def cases(quick, points):
     yield "flow_warp_64", shape(*big, 64), lambda warm: flow_warp(*big, 64, warm)
     yield "affine_warp_64", shape(*big, 64), lambda warm: affine_warp(*big, 64, warm)
     yield "attention_5agents_8heads_proj", shape(96, 288, 64), lambda warm: attention_proj(96, 288, 64, 5, 8, warm)
+    yield "attention_5agents_8heads", shape(96, 288, 64), lambda warm: attention_heads(96, 288, 64, 5, 8, warm)
     yield "attention_5agents_1heads", shape(*big, 64), lambda warm: attention_plain(*big, 64, 5, 1, warm)
     yield "maxpool2x2_64", shape(*big, 64), lambda warm: max_pool(*big, 64, warm)
 

@@ -246,6 +246,186 @@ HWY_INLINE void AttendAcrossCellsFor(std::size_t agents, const AttentionCoreArgs
   }
 }
 
+#if HWY_MAX_BYTES >= 32
+// Heads narrower than a vector (e.g. 8 heads of 8 channels in 16 lanes) as whole vectors.
+// Per agent, the products q * k of all channels are summed pairwise in lane order (lane l of
+// the sums of lo and hi is lo[2l] + lo[2l + 1], the upper half hi's) until each lane holds a
+// run of one head's channels; then agents' vectors are summed the same way, so that a vector
+// ends up holding whole dot products of `slots` agents, agent-major and head-minor. The
+// softmax over agents runs on these packed vectors: a lane's maximum and sum over the
+// agents in the same vector come from butterflies (lane l against lane l ^ (heads << k)),
+// and each value chunk gets its heads' weights by one table lookup per agent. Everything
+// stays in registers: a first version stored the scores and reloaded each agent's heads
+// from an offset, and the reload, stalled on store forwarding, took half of the time.
+// Against one horizontal sum per head and agent (8 heads x 5 agents at 96 x 288): see
+// docs/architecture.md, Attention.
+HWY_INLINE V PairSums(D d, V lo, V hi) { return hn::Add(hn::ConcatEven(d, hi, lo), hn::ConcatOdd(d, hi, lo)); }
+
+// Halves the lane sequence held by v[0..n) by pair sums; an odd count pairs the last vector
+// with itself, whose upper half then lies beyond the sequence. Returns the new count.
+HWY_INLINE std::size_t HalveLanes(D d, V* v, std::size_t n) {
+  for (std::size_t i = 0; 2 * i < n; ++i) v[i] = PairSums(d, v[2 * i], v[std::min(2 * i + 1, n - 1)]);
+  return (n + 1) / 2;
+}
+
+using Lookup = decltype(hn::SetTableIndices(D(), static_cast<const std::int32_t*>(nullptr)));
+// d_head < kLanes, and chunks <= d_head, slots * chunks = d_head: each at most kLanes / 2.
+constexpr std::size_t kMaxSegmented = kLanes / 2;
+
+struct SegmentedShape {
+  std::size_t agents, heads, chunks;
+  std::size_t slots;       // agents per packed score vector: kLanes / heads
+  std::size_t butterflies; // log2(slots)
+  float scale;
+  Lookup partner[kMaxSegmented];             // butterfly k: lane l -> l ^ (heads << k)
+  Lookup weight_of[kMaxSegmented][kMaxSegmented];  // slot s, chunk c, lane l -> s * heads + head of c's lane l
+  hn::Mask<D> in_slot[kMaxSegmented];        // lanes of slot s
+};
+
+HWY_INLINE Lookup LookupOf(D d, std::size_t (*lane_map)(std::size_t, const void*), const void* context) {
+  alignas(64) std::int32_t index[kLanes];
+  for (std::size_t l = 0; l < kLanes; ++l) index[l] = static_cast<std::int32_t>(lane_map(l, context));
+  return hn::SetTableIndices(d, index);
+}
+
+// The shape the segmented path takes, when it applies: whole vectors of channels, a
+// power-of-two number of them, and heads narrower than a vector.
+constexpr bool SegmentedApplies(std::size_t channels, std::size_t heads) {
+  if (channels % kLanes != 0) return false;
+  const std::size_t chunks = channels / kLanes;
+  const std::size_t d_head = channels / heads;
+  return d_head < kLanes && (chunks & (chunks - 1)) == 0 && d_head % chunks == 0;
+}
+
+HWY_INLINE void PrepareSegmented(std::size_t channels, std::size_t agents, std::size_t heads, SegmentedShape& s) {
+  const D d;
+  s.agents = agents;
+  s.heads = heads;
+  s.chunks = channels / kLanes;
+  s.slots = kLanes / heads;
+  s.butterflies = 0;
+  while ((std::size_t{1} << s.butterflies) < s.slots) ++s.butterflies;
+  const std::size_t d_head = channels / heads;
+  s.scale = 1.0F / std::sqrt(static_cast<float>(d_head));
+  alignas(64) std::int32_t index[kLanes];
+  for (std::size_t k = 0; k < s.butterflies; ++k) {
+    for (std::size_t l = 0; l < kLanes; ++l) index[l] = static_cast<std::int32_t>(l ^ (heads << k));
+    s.partner[k] = hn::SetTableIndices(d, index);
+  }
+  for (std::size_t slot = 0; slot < s.slots; ++slot) {
+    for (std::size_t c = 0; c < s.chunks; ++c) {
+      for (std::size_t l = 0; l < kLanes; ++l) index[l] = static_cast<std::int32_t>(slot * heads + (c * kLanes + l) / d_head);
+      s.weight_of[slot][c] = hn::SetTableIndices(d, index);
+    }
+    s.in_slot[slot] = hn::AndNot(hn::FirstN(d, slot * heads), hn::FirstN(d, (slot + 1) * heads));
+  }
+}
+
+// kAgents != 0 fixes agents, chunks and heads at compile time (as AttendAcrossCells does), so
+// that the loops unroll and the packed vectors stay in registers; 0 takes them from `s`.
+template <std::size_t kAgents, std::size_t kChunks, std::size_t kHeads>
+HWY_INLINE void AttendSegmentedCell(const Cell& cell, const SegmentedShape& s, bool stream) {
+  const D d;
+  constexpr bool kFixed = kAgents != 0;
+  const std::size_t agents = kFixed ? kAgents : s.agents;
+  const std::size_t chunks = kFixed ? kChunks : s.chunks;
+  const std::size_t heads = kFixed ? kHeads : s.heads;
+  const std::size_t slots = kFixed ? kLanes / kHeads : s.slots;
+  const std::size_t butterflies = kFixed ? hwy::CeilLog2(kLanes / kHeads) : s.butterflies;
+  V packed[kMaxAgents];
+  for (std::size_t j = 0; j < agents; ++j) {
+    V products[kMaxSegmented];
+    for (std::size_t c = 0; c < chunks; ++c) {
+      products[c] = hn::Mul(hn::LoadU(d, cell.q + c * kLanes), hn::LoadU(d, cell.k[j] + c * kLanes));
+    }
+    for (std::size_t n = chunks; n > 1;) n = HalveLanes(d, products, n);
+    packed[j] = products[0];
+  }
+  std::size_t vectors = agents;
+  for (std::size_t k = 0; k < butterflies; ++k) vectors = HalveLanes(d, packed, vectors);
+
+  // Lanes past the last agent (an odd count's self-pairing) are masked out of max and sum.
+  hn::Mask<D> valid[kMaxAgents];
+  V top = hn::Set(d, -INFINITY);
+  for (std::size_t i = 0; i < vectors; ++i) {
+    valid[i] = hn::FirstN(d, (agents - i * slots) * heads);
+    packed[i] = hn::IfThenElse(valid[i], hn::Mul(packed[i], hn::Set(d, s.scale)), hn::Set(d, -INFINITY));
+    top = hn::Max(top, packed[i]);
+  }
+  for (std::size_t k = 0; k < butterflies; ++k) top = hn::Max(top, hn::TableLookupLanes(top, s.partner[k]));
+  V sum = hn::Zero(d);
+  for (std::size_t i = 0; i < vectors; ++i) {
+    // Clamped so no result is denormal (see SoftmaxWeights).
+    packed[i] = hn::IfThenElseZero(valid[i], hn::Exp(d, hn::Max(hn::Sub(packed[i], top), hn::Set(d, -80.0F))));
+    sum = hn::Add(sum, packed[i]);
+  }
+  for (std::size_t k = 0; k < butterflies; ++k) sum = hn::Add(sum, hn::TableLookupLanes(sum, s.partner[k]));
+  const V inv = hn::Div(hn::Set(d, 1.0F), sum);
+  for (std::size_t i = 0; i < vectors; ++i) {
+    V confidence = hn::Zero(d);
+    for (std::size_t slot = 0; slot < slots && i * slots + slot < agents; ++slot) {
+      confidence = hn::IfThenElse(s.in_slot[slot], hn::Set(d, cell.confidence[i * slots + slot]), confidence);
+    }
+    packed[i] = hn::Mul(hn::Mul(packed[i], inv), confidence);
+  }
+
+  for (std::size_t c = 0; c < chunks; ++c) {
+    V acc = hn::Zero(d);
+    for (std::size_t j = 0; j < agents; ++j) {
+      const V weight = hn::TableLookupLanes(packed[j / slots], s.weight_of[j % slots][c]);
+      acc = hn::MulAdd(weight, hn::LoadU(d, cell.v[j] + c * kLanes), acc);
+    }
+    if (stream) {
+      hn::Stream(acc, d, cell.out + c * kLanes);
+    } else {
+      hn::StoreU(acc, d, cell.out + c * kLanes);
+    }
+  }
+}
+
+template <std::size_t kAgents, std::size_t kChunks, std::size_t kHeads>
+HWY_NOINLINE void AttendSegmentedRowsOf(const AttentionCoreArgs& a, const SegmentedShape& shape, bool stream) {
+  for (int y = a.row_begin; y < a.row_end; ++y) {
+    for (int x = 0; x < static_cast<int>(a.query.shape(1)); ++x) {
+      Cell cell;
+      LocateCell(a, y, x, cell);
+      AttendSegmentedCell<kAgents, kChunks, kHeads>(cell, shape, stream);
+    }
+  }
+}
+
+// nn.MultiheadAttention(64, 8)'s shape, the bench's case with projections, made compile-time.
+constexpr std::size_t kFixedChannels = 64;
+constexpr std::size_t kFixedHeads = 8;
+
+template <std::size_t... kAgents>
+HWY_INLINE void AttendSegmentedRowsFor(const AttentionCoreArgs& a, const SegmentedShape& shape, bool stream,
+                                       std::index_sequence<kAgents...>) {
+  constexpr std::size_t kChunks = kFixedChannels / kLanes;
+  ((shape.agents == kAgents + 1 ? AttendSegmentedRowsOf<kAgents + 1, kChunks, kFixedHeads>(a, shape, stream) : void()), ...);
+}
+
+// Returns false, having done nothing, where the shape does not apply.
+HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs& a, bool stream) {
+  const auto channels = static_cast<std::size_t>(a.query.shape(2));
+  const auto heads = static_cast<std::size_t>(a.heads);
+  if (!SegmentedApplies(channels, heads)) return false;
+  SegmentedShape shape;
+  PrepareSegmented(channels, static_cast<std::size_t>(a.agents), heads, shape);
+  if constexpr (SegmentedApplies(kFixedChannels, kFixedHeads)) {
+    if (channels == kFixedChannels && heads == kFixedHeads) {
+      AttendSegmentedRowsFor(a, shape, stream, std::make_index_sequence<kMaxAgents>());
+      return true;
+    }
+  }
+  AttendSegmentedRowsOf<0, 0, 0>(a, shape, stream);
+  return true;
+}
+#else
+// Four lanes or fewer (NEON, SSE, scalar): a head, at least 4 channels, fills whole vectors.
+HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs&, bool) { return false; }
+#endif
+
 // Software prefetch this many cells ahead on every input stream: with the ego query, up to
 // six key and six value maps and the output, more concurrent streams than the hardware
 // prefetchers follow reliably.
@@ -281,6 +461,7 @@ void AttentionRows(const AttentionCoreArgs& a) {
     }
     return;
   }
+  if (AttendSegmentedRows(a, stream)) return;
   for (int y = a.row_begin; y < a.row_end; ++y) {
     int x = 0;
     for (; x + static_cast<int>(kGroup) <= width; x += static_cast<int>(kGroup)) {

@@ -231,6 +231,28 @@ TEST_P(AttentionSimd, OneHeadOf64ChannelsMatchesTheScalarReferenceForEveryAgentC
   }
 }
 
+// Heads narrower than a vector take the segmented path (AVX-512: 8 or 16 heads of 64
+// channels, 8 heads of 32; AVX2: 8 heads of 32), 8 heads of 64 compile-time per agent count.
+TEST_P(AttentionSimd, NarrowHeadsMatchTheScalarReferenceForEveryAgentCount) {
+  std::vector<float> scratch;
+  std::uint32_t seed = 400;
+  for (auto [c, heads] : {std::pair{64, 8}, std::pair{64, 16}, std::pair{32, 8}, std::pair{16, 4}}) {
+    for (int agents = 1; agents <= kMaxAgents; ++agents) {
+      const Scene s = make_scene(2, 5, c, agents, seed, agents % 2 == 0);
+      seed += 20;
+      auto plan = plain_attention(c, heads);
+      ASSERT_TRUE(plan.has_value());
+      PoisonedMap expected(2, 5, c), actual(2, 5, c);
+      run(kernel_table(Variant::kScalar), *plan, s, expected.view(), scratch);
+      run(kernel_table(GetParam()), *plan, s, actual.view(), scratch);
+      EXPECT_LE(test::worst_ratio(actual.cview(), expected.cview(), 1e-5, 1e-4), 1.0)
+          << c << " channels, " << heads << " heads, " << agents << " agents";
+      EXPECT_EQ(actual.poison_damage(), 0u);
+      EXPECT_EQ(actual.unwritten(), 0u);
+    }
+  }
+}
+
 TEST_P(AttentionSimd, LargeScoresStayFinite) {
   const Scene s = make_scene(2, 8, 64, 5, 90, false, 100.0F);  // dot products ~1e4: exp overflows unshifted
   auto plan = plain_attention(64, 1);
