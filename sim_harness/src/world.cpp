@@ -166,6 +166,12 @@ struct World::Mover {
   double waiting_s = 0.0;
   std::uint32_t held_by = 0;  // what holds it up while it is at most creeping (0: nothing)
   double held_s = 0.0;        // how long that same body has held it
+
+  // The clock restarts whenever another body holds it or none does (holder 0).
+  void note_holder(std::uint32_t holder, double dt) {
+    held_s = holder != 0 && holder == held_by ? held_s + dt : 0.0;
+    held_by = holder;
+  }
 };
 
 // The footways as a graph: sidewalk pieces joined where their ends meet, and the zebras
@@ -738,10 +744,8 @@ void World::update_lane_follower(std::size_t i, double dt) {
   // Held: at most creeping, with a body (not a predicted crossing) close in its way; the
   // pointer clear_gridlocks() follows. Creeping counts: road users in a gridlock inch into
   // each other's gaps and stop again, never faster than a walk.
-  Mover& m = movers_[i];
   const bool held = v_next < kHeldSpeed && leader.found && !leader.predicted && leader.gap < kHeldGap;
-  m.held_s = held && m.held_by == leader.id ? m.held_s + dt : 0.0;
-  m.held_by = held ? leader.id : 0;
+  movers_[i].note_holder(held ? leader.id : 0, dt);
   place_on_lane(a);
 }
 
@@ -932,11 +936,8 @@ void World::update_agents(double dt) {
     if (!a.active || !a.is_vehicle()) continue;
     const Vec2 before = a.body().pose.position();
     a.state = sim::step(a.params, a.state, a.control, dt);
-    Mover& m = agent_movers_[idx(a.index)];
     const std::uint32_t holder = agent_obstruction_[idx(a.index)];
-    const bool held = a.state.speed_m_s < kHeldSpeed && holder != 0;
-    m.held_s = held && m.held_by == holder ? m.held_s + dt : 0.0;
-    m.held_by = held ? holder : 0;
+    agent_movers_[idx(a.index)].note_holder(a.state.speed_m_s < kHeldSpeed ? holder : 0, dt);
     if (!a.has_route) continue;
     const Vec2 after = a.body().pose.position();
     advance_route_track(a.track, after, std::max(10.0, 2.0 * norm(after - before)));
@@ -985,11 +986,8 @@ void World::clear_gridlocks() {
   for (std::size_t i = 0; i < actors_.size(); ++i)
     if (actors_[i].track_id == leaving) actors_[i].active = false;
   for (std::vector<Mover>* movers : {&movers_, &agent_movers_}) {
-    for (Mover& m : *movers) {
-      if (m.held_by != leaving) continue;
-      m.held_by = 0;
-      m.held_s = 0.0;
-    }
+    for (Mover& m : *movers)
+      if (m.held_by == leaving) m.note_holder(0, 0.0);
   }
   ++counters_.gridlocks_cleared;
 }
