@@ -256,9 +256,8 @@ HWY_INLINE void AttendAcrossCellsFor(std::size_t agents, const AttentionCoreArgs
 // agents in the same vector come from butterflies (lane l against lane l ^ (heads << k)),
 // and each value chunk gets its heads' weights by one table lookup per agent. Everything
 // stays in registers: a first version stored the scores and reloaded each agent's heads
-// from an offset, and the reload, stalled on store forwarding, took half of the time.
-// Against one horizontal sum per head and agent (8 heads x 5 agents at 96 x 288): see
-// docs/architecture.md, Attention.
+// from an offset, and the reload, stalled on store forwarding, took half of the time. The
+// figures against the four-cell path below: docs/architecture.md, Attention.
 HWY_INLINE V PairSums(D d, V lo, V hi) { return hn::Add(hn::ConcatEven(d, hi, lo), hn::ConcatOdd(d, hi, lo)); }
 
 // Halves the lane sequence held by v[0..n) by pair sums; an odd count pairs the last vector
@@ -269,24 +268,18 @@ HWY_INLINE std::size_t HalveLanes(D d, V* v, std::size_t n) {
 }
 
 using Lookup = decltype(hn::SetTableIndices(D(), static_cast<const std::int32_t*>(nullptr)));
-// d_head < kLanes, and chunks <= d_head, slots * chunks = d_head: each at most kLanes / 2.
+// Array bounds: chunks <= d_head < kLanes, and slots = kLanes / heads with heads >= 2.
 constexpr std::size_t kMaxSegmented = kLanes / 2;
 
 struct SegmentedShape {
   std::size_t agents, heads, chunks;
-  std::size_t slots;       // agents per packed score vector: kLanes / heads
-  std::size_t butterflies; // log2(slots)
+  std::size_t slots;        // agents per packed score vector: kLanes / heads
+  std::size_t butterflies;  // log2(slots)
   float scale;
-  Lookup partner[kMaxSegmented];             // butterfly k: lane l -> l ^ (heads << k)
-  Lookup weight_of[kMaxSegmented][kMaxSegmented];  // slot s, chunk c, lane l -> s * heads + head of c's lane l
-  hn::Mask<D> in_slot[kMaxSegmented];        // lanes of slot s
+  Lookup partner[kMaxSegmented];                   // butterfly k: lane l -> l ^ (heads << k)
+  Lookup weight_of[kMaxSegmented][kMaxSegmented];  // [slot][chunk]: lane -> slot * heads + the lane's head
+  hn::Mask<D> in_slot[kMaxSegmented];              // the lanes of each slot
 };
-
-HWY_INLINE Lookup LookupOf(D d, std::size_t (*lane_map)(std::size_t, const void*), const void* context) {
-  alignas(64) std::int32_t index[kLanes];
-  for (std::size_t l = 0; l < kLanes; ++l) index[l] = static_cast<std::int32_t>(lane_map(l, context));
-  return hn::SetTableIndices(d, index);
-}
 
 // The shape the segmented path takes, when it applies: whole vectors of channels, a
 // power-of-two number of them, and heads narrower than a vector.
