@@ -231,8 +231,9 @@ TEST_P(AttentionSimd, OneHeadOf64ChannelsMatchesTheScalarReferenceForEveryAgentC
   }
 }
 
-// Heads narrower than a vector take the segmented path (AVX-512: 8 or 16 heads of 64
-// channels, 8 heads of 32; AVX2: 8 heads of 32), 8 heads of 64 compile-time per agent count.
+// Heads narrower than a vector take the segmented path: on AVX-512 all four shapes (8 heads
+// of 64 channels compile-time per agent count), on AVX2 8 heads of 32 and 4 of 16; the rest
+// take the four-cell path there.
 TEST_P(AttentionSimd, NarrowHeadsMatchTheScalarReferenceForEveryAgentCount) {
   std::vector<float> scratch;
   std::uint32_t seed = 400;
