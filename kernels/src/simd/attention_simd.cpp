@@ -399,10 +399,14 @@ HWY_INLINE void AttendSegmentedRowsFor(const AttentionCoreArgs& a, const Segment
 }
 
 // Returns false, having done nothing, where the shape does not apply.
-HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs& a, bool stream) {
+HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs& a) {
   const auto channels = static_cast<std::size_t>(a.query.shape(2));
   const auto heads = static_cast<std::size_t>(a.heads);
   if (!SegmentedApplies(channels, heads)) return false;
+  // Whole vectors are streamed here, so the output must be aligned to a whole vector, not
+  // only to a head as the other paths need.
+  const bool stream = a.output.stride(1) % static_cast<std::int64_t>(kLanes) == 0 &&
+                      reinterpret_cast<std::uintptr_t>(a.output.data()) % (kLanes * sizeof(float)) == 0;
   SegmentedShape shape;
   PrepareSegmented(channels, static_cast<std::size_t>(a.agents), heads, shape);
   if constexpr (SegmentedApplies(kFixedChannels, kFixedHeads)) {
@@ -416,7 +420,7 @@ HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs& a, bool stream) {
 }
 #else
 // Four lanes or fewer (NEON, SSE, scalar): a head, at least 4 channels, fills whole vectors.
-HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs&, bool) { return false; }
+HWY_INLINE bool AttendSegmentedRows(const AttentionCoreArgs&) { return false; }
 #endif
 
 // Software prefetch this many cells ahead on every input stream: with the ego query, up to
@@ -454,7 +458,7 @@ void AttentionRows(const AttentionCoreArgs& a) {
     }
     return;
   }
-  if (AttendSegmentedRows(a, stream)) return;
+  if (AttendSegmentedRows(a)) return;
   for (int y = a.row_begin; y < a.row_end; ++y) {
     int x = 0;
     for (; x + static_cast<int>(kGroup) <= width; x += static_cast<int>(kGroup)) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "kernel_test_util.hpp"
 #include "s2d/kernels/kernel_table.hpp"
@@ -251,6 +252,27 @@ TEST_P(AttentionSimd, NarrowHeadsMatchTheScalarReferenceForEveryAgentCount) {
       EXPECT_EQ(actual.poison_damage(), 0u);
       EXPECT_EQ(actual.unwritten(), 0u);
     }
+  }
+}
+
+// Outputs aligned to a head but not to a whole vector (a 32-byte offset from a 64-byte
+// boundary; 16 bytes too): the segmented path streams whole vectors, so it must see that
+// it cannot stream there (an unaligned streaming store faults). It once took the head-sized
+// check of the other paths and crashed on scratch rows that happened to sit so.
+TEST_P(AttentionSimd, NarrowHeadsWriteOutputsAlignedToLessThanAVector) {
+  std::vector<float> scratch;
+  for (const std::size_t offset : {std::size_t{8}, std::size_t{4}}) {
+    const Scene s = make_scene(2, 5, 64, 5, 500, true);
+    auto plan = plain_attention(64, 8);
+    ASSERT_TRUE(plan.has_value());
+    PoisonedMap expected(2, 5, 64);
+    run(kernel_table(Variant::kScalar), *plan, s, expected.view(), scratch);
+    std::vector<float> buffer(2 * 5 * 64 + 32, 0.0F);
+    const auto address = reinterpret_cast<std::uintptr_t>(buffer.data());
+    float* out = buffer.data() + ((64 - address % 64) % 64) / sizeof(float) + offset;
+    run(kernel_table(GetParam()), *plan, s, channels_last(out, 2, 5, 64), scratch);
+    EXPECT_LE(test::worst_ratio(channels_last<const float>(out, 2, 5, 64), expected.cview(), 1e-5, 1e-4), 1.0)
+        << "offset " << offset << " floats";
   }
 }
 
