@@ -178,12 +178,18 @@ HWY_NOINLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, s
   alignas(64) float weight[kAgents][kLanes];
   for (std::size_t h = 0; h < head_count; ++h) {
     const std::size_t first = h * chunks * kLanes;
-    // Dot products cell by cell, all agents at once (their accumulators in registers); the
-    // scores then go through `weight` as scalars and come back as one vector per agent, a
-    // store-forwarding stall per agent amortised over the group. (Keeping all kLanes x
+    // Dot products cell by cell, all agents at once (their accumulators in registers); each
+    // cell's sums are blended into lane n of one score vector per agent. (Stored as scalars
+    // and reloaded as vectors, they stalled on store forwarding once per agent and group:
+    // 4.5 -> 4.25 ms on the bench's five maps, Zen 5, 2026-12-22. Keeping all kLanes x
     // kAgents accumulators for one transposed reduction spilled them and measured slower.)
+    V score[kAgents];
+    HWY_UNROLL(16)
+    for (std::size_t j = 0; j < kAgents; ++j) score[j] = hn::Zero(d);
+    const V lane_index = hn::Iota(d, 0.0F);
     for (std::size_t n = 0; n < kLanes; ++n) {
       const std::int64_t m = cell(n);
+      const auto here = hn::Eq(lane_index, hn::Set(d, static_cast<float>(n)));
       V acc[kAgents];
       HWY_UNROLL(16)
       for (std::size_t j = 0; j < kAgents; ++j) acc[j] = hn::Zero(d);
@@ -197,17 +203,19 @@ HWY_NOINLINE void AttendAcrossCells(const AttentionCoreArgs& a, int y, int x0, s
         }
       }
       HWY_UNROLL(16)
-      for (std::size_t j = 0; j < kAgents; ++j) weight[j][n] = hn::GetLane(hn::SumOfLanes(d, acc[j])) * scale;
+      for (std::size_t j = 0; j < kAgents; ++j) score[j] = hn::IfThenElse(here, hn::SumOfLanes(d, acc[j]), score[j]);
     }
-    V top = hn::Load(d, weight[0]);
     HWY_UNROLL(16)
-    for (std::size_t j = 1; j < kAgents; ++j) top = hn::Max(top, hn::Load(d, weight[j]));
+    for (std::size_t j = 0; j < kAgents; ++j) score[j] = hn::Mul(score[j], hn::Set(d, scale));
+    V top = score[0];
+    HWY_UNROLL(16)
+    for (std::size_t j = 1; j < kAgents; ++j) top = hn::Max(top, score[j]);
     V e[kAgents];
     V sum = hn::Zero(d);
     HWY_UNROLL(16)
     for (std::size_t j = 0; j < kAgents; ++j) {
       // Clamped so no result is denormal (see SoftmaxWeights).
-      e[j] = hn::Exp(d, hn::Max(hn::Sub(hn::Load(d, weight[j]), top), hn::Set(d, -80.0F)));
+      e[j] = hn::Exp(d, hn::Max(hn::Sub(score[j], top), hn::Set(d, -80.0F)));
       sum = hn::Add(sum, e[j]);
     }
     const V inv = hn::Div(hn::Set(d, 1.0F), sum);
