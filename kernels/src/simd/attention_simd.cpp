@@ -304,8 +304,7 @@ HWY_INLINE void PrepareSegmented(std::size_t channels, std::size_t agents, std::
   s.heads = heads;
   s.chunks = channels / kLanes;
   s.slots = kLanes / heads;
-  s.butterflies = 0;
-  while ((std::size_t{1} << s.butterflies) < s.slots) ++s.butterflies;
+  s.butterflies = hwy::CeilLog2(s.slots);
   const std::size_t d_head = channels / heads;
   s.scale = 1.0F / std::sqrt(static_cast<float>(d_head));
   alignas(64) std::int32_t index[kLanes];
