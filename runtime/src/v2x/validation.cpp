@@ -1,6 +1,7 @@
 #include "s2d/runtime/v2x/validation.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 #include "s2d/runtime/v2x/compact_map.hpp"
@@ -17,6 +18,14 @@ constexpr std::size_t kWindowBits = 64;
 
 bool finite(double v) noexcept { return std::isfinite(v); }
 bool finite(float v) noexcept { return std::isfinite(v); }
+
+// Times come off the wire, so any of them may sit at the ends of the int64 range: their
+// differences saturate rather than overflow (fuzz_features_cdr found one that did).
+std::int64_t saturating_sub(std::int64_t a, std::int64_t b) noexcept {
+  std::int64_t d = 0;
+  if (!__builtin_sub_overflow(a, b, &d)) return d;
+  return b < 0 ? INT64_MAX : INT64_MIN;
+}
 
 }  // namespace
 
@@ -69,7 +78,7 @@ Validator::Sender* Validator::sender_slot(std::uint32_t id) noexcept {
 
 Reject Validator::check_freshness(std::int64_t generation_ns, platform::Duration lifespan,
                                   platform::TimePoint now) const noexcept {
-  const std::int64_t age = now.time_since_epoch().count() - generation_ns;
+  const std::int64_t age = saturating_sub(now.time_since_epoch().count(), generation_ns);
   if (age < -params_.max_clock_skew.count()) return Reject::kFuture;
   if (age > lifespan.count()) return Reject::kStale;
   return kPass;
@@ -84,7 +93,7 @@ Reject Validator::check_pose(const Sender& sender, const Pose2D& pose, std::int6
   if (static_cast<double>(std::fabs(pose.yaw_rad)) > 2.0 * std::numbers::pi) return Reject::kPose;
   if (pose.speed_mps < 0.0F || static_cast<double>(pose.speed_mps) > params_.max_speed_mps) return Reject::kPose;
   if (sender.has_pose && generation_ns > sender.pose_ns) {
-    const double dt = static_cast<double>(generation_ns - sender.pose_ns) * 1e-9;
+    const double dt = static_cast<double>(saturating_sub(generation_ns, sender.pose_ns)) * 1e-9;
     const double moved = std::hypot(pose.x_m - sender.pose.x_m, pose.y_m - sender.pose.y_m);
     if (moved > params_.max_speed_mps * dt + params_.pose_jump_margin_m) return Reject::kPose;
   }
@@ -119,8 +128,12 @@ Reject Validator::check_feature_fields(const FeatureMessage& m) const noexcept {
     return Reject::kShape;
   }
   if (m.steps > params_.max_steps) return Reject::kValueRange;
-  const std::int64_t expected_target = m.generation_ns + static_cast<std::int64_t>(m.steps) * params_.cycle.count();
-  if (m.predicted_for_ns != expected_target) return Reject::kValueRange;
+  // steps <= max_steps keeps the product small; the sum can still leave the range.
+  std::int64_t expected_target = 0;
+  if (__builtin_add_overflow(m.generation_ns, static_cast<std::int64_t>(m.steps) * params_.cycle.count(), &expected_target) ||
+      m.predicted_for_ns != expected_target) {
+    return Reject::kValueRange;
+  }
   for (std::size_t c = 0; c < m.channels; ++c) {
     if (!std::isfinite(m.scales[c])) return Reject::kNonFinite;
     if (!(m.scales[c] > 0.0F)) return Reject::kValueRange;
@@ -140,7 +153,7 @@ Reject Validator::check_window(const Window& w, std::uint32_t sequence, std::int
   if (!w.used || sequence > w.highest) return kPass;
   const std::uint32_t behind = w.highest - sequence;
   if (behind < kWindowBits) return (w.bits >> behind) & 1U ? Reject::kDuplicate : kPass;
-  if (generation_ns >= w.newest_generation_ns + params_.cycle.count()) return kPass;  // sender restarted
+  if (saturating_sub(generation_ns, w.newest_generation_ns) >= params_.cycle.count()) return kPass;  // sender restarted
   return Reject::kReplay;
 }
 

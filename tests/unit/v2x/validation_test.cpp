@@ -70,6 +70,25 @@ TEST(Validator, Freshness) {
   EXPECT_FALSE(v.check(test::make_bsm(2, 1, kNow - ns(milliseconds(201))), kNowTp).is_ok());
 }
 
+// Times come off the wire: at the ends of the int64 range they are rejected, not overflowed
+// (UBSan in the asan preset reports an overflow; fuzz_features_cdr found the first).
+TEST(Validator, TimesAtTheEndsOfTheRangeAreRejectedNotOverflowed) {
+  Validator v(params());
+  const std::int64_t late = INT64_MAX - 5;
+  auto m = test::make_features(2, kSelf, 1, kNow);
+  m->generation_ns = late;
+  m->predicted_for_ns = INT64_MIN + 2 * ns(milliseconds(100)) - 6;  // what a wrapped sum would give
+  EXPECT_FALSE(v.check(*m, platform::TimePoint{platform::Duration{late}}).is_ok());
+  EXPECT_EQ(v.rejected(Reject::kValueRange), 1U);
+  auto early = test::make_features(2, kSelf, 2, kNow);
+  early->generation_ns = INT64_MIN;
+  EXPECT_EQ(v.check(*early, kNowTp).code(), platform::Errc::kStale);
+  auto bsm = test::make_bsm(2, 1, INT64_MIN);
+  EXPECT_FALSE(v.check(bsm, kNowTp).is_ok());
+  EXPECT_EQ(v.rejected(Reject::kStale), 2U);
+  EXPECT_EQ(v.accepted(), 0U);
+}
+
 TEST(Validator, DuplicatesReplaysAndReordering) {
   Validator v(params());
   const std::int64_t g = kNow - ns(milliseconds(50));
