@@ -50,6 +50,7 @@ Arena::Arena(Arena&& other) noexcept
       capacity_(std::exchange(other.capacity_, 0)),
       used_(std::exchange(other.used_, 0)),
       failed_(std::exchange(other.failed_, 0)),
+      coloured_(std::exchange(other.coloured_, 0)),
       sealed_(std::exchange(other.sealed_, false)) {}
 
 Arena& Arena::operator=(Arena&& other) noexcept {
@@ -59,6 +60,7 @@ Arena& Arena::operator=(Arena&& other) noexcept {
     capacity_ = std::exchange(other.capacity_, 0);
     used_ = std::exchange(other.used_, 0);
     failed_ = std::exchange(other.failed_, 0);
+    coloured_ = std::exchange(other.coloured_, 0);
     sealed_ = std::exchange(other.sealed_, false);
   }
   return *this;
@@ -78,7 +80,18 @@ void* Arena::allocate(std::size_t bytes, std::size_t alignment) noexcept {
   }
   // Align the address, not the offset, so alignments above the page size hold too.
   const auto address = reinterpret_cast<std::uintptr_t>(base_) + used_;
-  const std::size_t start = used_ + (((address + alignment - 1) & ~(alignment - 1)) - address);
+  const std::size_t aligned = used_ + (((address + alignment - 1) & ~(alignment - 1)) - address);
+  std::size_t start = aligned;
+  if (bytes >= kColouredFrom && alignment <= kColourStep) {
+    // The next colour's page offset, rounded down to the alignment, at or after `aligned`.
+    const std::size_t colour = coloured_ * kColourStep % kColourPeriod / alignment * alignment;
+    const std::uintptr_t at = reinterpret_cast<std::uintptr_t>(base_) + aligned;
+    const std::size_t coloured = aligned + ((colour - at % kColourPeriod) & (kColourPeriod - 1));
+    if (coloured <= capacity_ && bytes <= capacity_ - coloured) {
+      start = coloured;
+      coloured_ += 1;
+    }
+  }
   if (start > capacity_ || bytes > capacity_ - start) {
     failed_ += 1;
     return nullptr;

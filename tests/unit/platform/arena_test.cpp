@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <vector>
 
 namespace s2d::platform {
 namespace {
@@ -81,6 +82,46 @@ TEST(Arena, ArraysAreValueInitialised) {
   ASSERT_EQ(b.size(), 1000u);
   for (float v : b) ASSERT_EQ(v, 0.0F);
   EXPECT_GE(reinterpret_cast<std::byte*>(b.data()), reinterpret_cast<std::byte*>(a.data() + a.size()));
+}
+
+std::size_t page_offset(const void* p) { return reinterpret_cast<std::uintptr_t>(p) % Arena::kColourPeriod; }
+
+TEST(Arena, LargeBuffersStartAtPageOffsetsOfTheirOwn) {
+  constexpr std::size_t kLarge = Arena::kColouredFrom;  // a multiple of the page, as maps often are
+  constexpr std::size_t kLines = Arena::kColourPeriod / 64;
+  Arena arena = make_arena((kLines + 2) * (kLarge + Arena::kColourPeriod));
+  std::vector<bool> taken(kLines, false);
+  for (std::size_t n = 0; n < kLines; ++n) {
+    const void* p = arena.allocate(kLarge, 64);
+    ASSERT_NE(p, nullptr) << n;
+    EXPECT_EQ(page_offset(p), n * Arena::kColourStep % Arena::kColourPeriod) << n;
+    EXPECT_FALSE(taken[page_offset(p) / 64]) << "offset " << page_offset(p) << " repeats at buffer " << n;
+    taken[page_offset(p) / 64] = true;
+  }
+  // Every line offset of a page came once; the next large buffer starts the cycle again.
+  EXPECT_EQ(page_offset(arena.allocate(kLarge, 64)), 0u);
+  // Small requests are packed as before: right after the previous one.
+  const auto* end = static_cast<const std::byte*>(arena.allocate(kLarge - 64, 64)) + kLarge - 64;
+  EXPECT_EQ(arena.allocate(100, 64), end);
+  EXPECT_EQ(arena.failed_allocations(), 0u);
+}
+
+TEST(Arena, ColouringKeepsAlignmentAndNeverCostsAnAllocation) {
+  Arena arena = make_arena(std::size_t{8} << 20);
+  for (int n = 0; n < 20; ++n) {
+    const void* p = arena.allocate(Arena::kColouredFrom + 8, 256);
+    ASSERT_NE(p, nullptr);
+    EXPECT_EQ(reinterpret_cast<std::uintptr_t>(p) % 256, 0u) << n;
+  }
+  // Alignments above the colour step are served as asked, uncoloured.
+  EXPECT_EQ(page_offset(arena.allocate(Arena::kColouredFrom, 4096)), 0u);
+
+  // Where a buffer fits only at its uncoloured start, it is served there.
+  Arena tight = make_arena(2 * Arena::kColouredFrom);
+  ASSERT_NE(tight.allocate(Arena::kColouredFrom, 64), nullptr);  // colour 0
+  EXPECT_NE(tight.allocate(Arena::kColouredFrom, 64), nullptr);  // colour 832 would not fit
+  EXPECT_EQ(tight.remaining(), 0u);
+  EXPECT_EQ(tight.failed_allocations(), 0u);
 }
 
 TEST(Arena, MoveTransfersTheBlock) {

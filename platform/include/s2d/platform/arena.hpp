@@ -27,8 +27,22 @@ class Arena {
   Arena& operator=(const Arena&) = delete;
   ~Arena();
 
-  // Returns nullptr when exhausted or sealed; the failure is counted.
+  // Returns nullptr when exhausted or sealed; the failure is counted. Requests of
+  // kColouredFrom bytes or more (with an alignment up to kColourStep) start at a page offset
+  // of their own, where it fits: see kColourStep.
   [[nodiscard]] void* allocate(std::size_t bytes, std::size_t alignment) noexcept;
+
+  // Large buffers are "coloured": the n-th starts at page offset n * kColourStep mod
+  // kColourPeriod, as slab colouring and jemalloc's cache-oblivious large allocations do.
+  // Bumped one after another, maps whose size is a multiple of the page would all start at
+  // the same page offset, so the same cell of every map would fall into the same L1 sets
+  // (whose index is address bits 6-11), and a kernel reading five maps side by side would
+  // evict its own lines: the attention over five 28 MB maps ran 12 % slower that way (Zen 5,
+  // docs/architecture.md, "Arena"). 13 lines is coprime with the 64 lines of a page, so all
+  // 64 offsets come before one repeats. The cost: under a page per large buffer.
+  static constexpr std::size_t kColourPeriod = 4096;
+  static constexpr std::size_t kColourStep = 13 * 64;
+  static constexpr std::size_t kColouredFrom = std::size_t{64} << 10;
 
   // Value-initialised array of n elements (zeroed for arithmetic types); empty on failure.
   template <class T>
@@ -63,6 +77,7 @@ class Arena {
   std::size_t capacity_ = 0;
   std::size_t used_ = 0;
   std::uint64_t failed_ = 0;
+  std::size_t coloured_ = 0;  // large buffers placed so far
   bool sealed_ = false;
 };
 
