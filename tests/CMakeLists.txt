@@ -60,6 +60,9 @@ set_tests_properties(perception_grow_mirror PROPERTIES LABELS "perception")
 # The training mirror's fast forms (flat pillar net, stride-2 convolutions) against the textbook ones (tools/train/test_fast_forms.py).
 add_test(NAME perception_fast_forms_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_fast_forms.py)
 set_tests_properties(perception_fast_forms_mirror PROPERTIES LABELS "perception")
+# The checker of the kernel speed targets over bench JSON (tools/bench/check_targets.py).
+add_test(NAME bench_check_targets COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/bench/test_check_targets.py)
+set_tests_properties(bench_check_targets PROPERTIES LABELS "kernels;cli")
 add_test(NAME perception_kitti_shared_data
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/perception/kitti_test.sh $<TARGET_FILE_DIR:s2d> ${PROJECT_SOURCE_DIR})
 set_tests_properties(perception_kitti_shared_data PROPERTIES LABELS "perception;cli" SKIP_RETURN_CODE 77)
