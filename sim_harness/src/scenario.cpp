@@ -342,7 +342,7 @@ class Builder {
 
   // Sets off when `by` (default: the ego) comes within trigger_distance of trigger_point.
   std::uint32_t add_event_walker(std::vector<Vec2> path, double speed, Vec2 trigger_point, double trigger_distance,
-                                 bool child = false, int by = -1) {
+                                 bool child = false, int by = -1, double lead_s = 0.0) {
     if (by < 0) by = sc_.ego;
     if (by < 0) {
       error_ = "an event pedestrian needs the agent that triggers it: the route comes first";
@@ -351,7 +351,7 @@ class Builder {
     ScriptedWalkerSpawn spawn;
     spawn.path = std::move(path);
     spawn.speed = speed;
-    spawn.trigger = {by, trigger_point, trigger_distance, 0.0, -1.0};
+    spawn.trigger = {by, trigger_point, trigger_distance, 0.0, -1.0, lead_s};
     spawn.child = child;
     const std::uint32_t id = w_.add_scripted_walker(spawn);
     sc_.events.push_back(id);
@@ -460,12 +460,18 @@ class Builder {
     for (std::size_t k = 1; k + 2 < path.size(); ++k) walk += norm(path[k] - path[k - 1]);
     const int group = 1 + r.integer(0, 2);
     const double speed = r.uniform(1.3, 1.6);
-    // The van ahead of the ego, about 7 m/s on its way in, reaches the zebra as they reach its
-    // lane: it stops for them and hides them from the ego queued behind it, the stopped
-    // vehicle of the "multiple threat" crashes at real crossings. (Triggered by the ego, they
-    // crossed after the van had passed, in the ego's full view.)
+    // The van ahead of the ego reaches the zebra as they reach its lane: it stops for them
+    // and hides them from the ego queued behind it, the stopped vehicle of the "multiple
+    // threat" crashes at real crossings. (Triggered by the ego, they crossed after the van
+    // had passed, in the ego's full view.)
     const double to_lane = walk + 0.5 * sw + 0.5 * approach.width;
-    const double trigger = 7.0 * to_lane / speed + 3.0;
+    // Set off by the van's own pace, to_lane / speed seconds before it gets to the zebra:
+    // a fixed distance that assumed 7 m/s set them off at once when the van started at rest
+    // within it, and they had crossed before it came (seed 3). Over pedestrian_crossing's
+    // seeds 1-8 the walkers' samples within 30 m ahead of the ego went 1273 -> 1935, those
+    // hidden from it and seen by a supporter 157 -> 308. Setting off 1.5 or 3 s earlier than
+    // that measured lower (278 and 248 of 1896 and 1602).
+    const double lead = to_lane / speed;
 
     Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
@@ -477,7 +483,7 @@ class Builder {
       p.front() = p.front() + (1.0 * k) * side;
       const double beside = k == 0 ? 0.0 : (k == 1 ? 0.7 : -0.7);
       for (std::size_t j = p.size() - 3; j < p.size(); ++j) p[j] = p[j] + beside * d;
-      add_event_walker(p, speed, near_end, trigger, false, van);
+      add_event_walker(p, speed, near_end, 3.0, false, van, lead);
     }
     // A car on the cross road, coming to the intersection, sees round the corner.
     for (const IntersectionArm& b : x.arms) {

@@ -900,7 +900,8 @@ void World::update_scripted(std::size_t i, double dt) {
   if (!s.triggered) {
     const int k = s.trigger.agent;
     const bool near = k >= 0 && idx(k) < agents_.size() && agents_[idx(k)].active &&
-                      norm(agents_[idx(k)].sensor_pose().position() - s.trigger.point) <= s.trigger.distance;
+                      norm(agents_[idx(k)].sensor_pose().position() - s.trigger.point) <=
+                          s.trigger.distance + s.trigger.lead_s * agents_[idx(k)].state.speed_m_s;
     const bool due = s.trigger.at_time_s >= 0.0 && time_s_ >= s.trigger.at_time_s;
     if (near || due) {
       s.triggered = true;

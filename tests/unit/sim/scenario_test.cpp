@@ -81,6 +81,32 @@ TEST(Scenario, EveryEventPedestrianSetsOffDuringItsRoute) {
   }
 }
 
+// The crossing's pedestrians are set off by the van's own pace (lead_s), so they reach its
+// lane about when it does and it stops for them. (With a fixed distance that assumed 7 m/s,
+// a van starting at rest within that distance set them off at t = 0: they had crossed before
+// it came, and in seed 3 the ego never had them within 30 m ahead.)
+TEST(Scenario, CrossingPedestriansSetOffOnlyOnceTheVanIsUnderWay) {
+  for (std::uint64_t seed : {1u, 3u, 4u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const RouteSpec spec = scenario_route(*sil_town(), ScenarioKind::kPedestrianCrossing, seed);
+    RunOptions options;
+    options.world = quiet_world();
+    std::set<std::uint32_t> set_off;
+    int at_rest = 0;
+    auto run = run_route(sil_town(), spec, options, [&](const FrameView& view) {
+      for (const Actor& a : view.scenario.world.actors()) {
+        if (a.behaviour != Behaviour::kScriptedWalker || !a.script.triggered || !set_off.insert(a.track_id).second) continue;
+        const Agent& van = view.scenario.world.agents()[static_cast<std::size_t>(a.script.trigger.agent)];
+        EXPECT_GT(a.script.trigger.lead_s, 0.0);
+        at_rest += van.state.speed_m_s < 1.0 ? 1 : 0;
+      }
+    });
+    ASSERT_TRUE(run.has_value()) << run.error().message;
+    EXPECT_FALSE(set_off.empty());
+    EXPECT_EQ(at_rest, 0) << "pedestrians set off while the van that should stop for them stood still";
+  }
+}
+
 TEST(Scenario, TheSuiteIsDeterministicWithEveryKindInTurn) {
   const auto a = route_suite(*sil_town(), 1);
   const auto b = route_suite(*sil_town(), 1);

@@ -78,14 +78,17 @@ struct WalkerState {
   double last_crossing_station = -1e9;  // so it does not re-take the zebra it just left
 };
 
-// What sets a scripted pedestrian off: an agent (the ego) coming within `distance` of
-// `point`, or the clock reaching `at_time_s` (when >= 0), whichever comes first.
+// What sets a scripted pedestrian off: an agent (the ego) coming within `distance` +
+// `lead_s` x its current speed of `point` (so, with lead_s > 0, about lead_s seconds before
+// it gets there at the pace it goes), or the clock reaching `at_time_s` (when >= 0),
+// whichever comes first.
 struct Trigger {
   int agent = 0;
   Vec2 point;
   double distance = 25.0;
   double delay_s = 0.0;     // after the condition holds
   double at_time_s = -1.0;
+  double lead_s = 0.0;
 };
 
 // A scenario's pedestrian: stands at path.front() until triggered, walks the polyline at
