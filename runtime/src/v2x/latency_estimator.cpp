@@ -10,7 +10,8 @@ double distance_m(const Pose2D& a, const Pose2D& b) noexcept { return std::hypot
 
 // Signed phase of `t_ns` against `reference_ns` on a period, in [-T/2, T/2).
 double wrapped_phase_ms(std::int64_t t_ns, std::int64_t reference_ns, std::int64_t period_ns) noexcept {
-  std::int64_t d = (t_ns - reference_ns) % period_ns;
+  // Reduced before the difference, so stamps anywhere in the int64 range cannot overflow it.
+  std::int64_t d = (t_ns % period_ns - reference_ns % period_ns) % period_ns;
   if (d < 0) d += period_ns;
   if (d >= period_ns / 2) d -= period_ns;
   return static_cast<double>(d) * 1e-6;
@@ -38,7 +39,7 @@ LatencyEstimator::Peer* LatencyEstimator::slot_for(std::uint32_t id) noexcept {
 
 void LatencyEstimator::observe(const Bsm& bsm, platform::TimePoint arrival) noexcept {
   Peer& p = *slot_for(bsm.sender);
-  const std::int64_t age_ns = arrival.time_since_epoch().count() - bsm.generation_ns;
+  const std::int64_t age_ns = platform::saturating_sub_ns(arrival.time_since_epoch().count(), bsm.generation_ns);
   const bool synchronised = age_ns >= -params_.max_clock_skew.count() && age_ns <= params_.bsm_lifespan.count();
   if (!synchronised) ++unsynchronised_;
   p = Peer{true, synchronised, bsm.sender, bsm.generation_ns, bsm.pose};

@@ -21,11 +21,7 @@ bool finite(float v) noexcept { return std::isfinite(v); }
 
 // Times come off the wire, so any of them may sit at the ends of the int64 range: their
 // differences saturate rather than overflow (fuzz_features_cdr found one that did).
-std::int64_t saturating_sub(std::int64_t a, std::int64_t b) noexcept {
-  std::int64_t d = 0;
-  if (!__builtin_sub_overflow(a, b, &d)) return d;
-  return b < 0 ? INT64_MAX : INT64_MIN;
-}
+using platform::saturating_sub_ns;
 
 }  // namespace
 
@@ -78,7 +74,7 @@ Validator::Sender* Validator::sender_slot(std::uint32_t id) noexcept {
 
 Reject Validator::check_freshness(std::int64_t generation_ns, platform::Duration lifespan,
                                   platform::TimePoint now) const noexcept {
-  const std::int64_t age = saturating_sub(now.time_since_epoch().count(), generation_ns);
+  const std::int64_t age = saturating_sub_ns(now.time_since_epoch().count(), generation_ns);
   if (age < -params_.max_clock_skew.count()) return Reject::kFuture;
   if (age > lifespan.count()) return Reject::kStale;
   return kPass;
@@ -93,7 +89,7 @@ Reject Validator::check_pose(const Sender& sender, const Pose2D& pose, std::int6
   if (static_cast<double>(std::fabs(pose.yaw_rad)) > 2.0 * std::numbers::pi) return Reject::kPose;
   if (pose.speed_mps < 0.0F || static_cast<double>(pose.speed_mps) > params_.max_speed_mps) return Reject::kPose;
   if (sender.has_pose && generation_ns > sender.pose_ns) {
-    const double dt = static_cast<double>(saturating_sub(generation_ns, sender.pose_ns)) * 1e-9;
+    const double dt = static_cast<double>(saturating_sub_ns(generation_ns, sender.pose_ns)) * 1e-9;
     const double moved = std::hypot(pose.x_m - sender.pose.x_m, pose.y_m - sender.pose.y_m);
     if (moved > params_.max_speed_mps * dt + params_.pose_jump_margin_m) return Reject::kPose;
   }
@@ -153,7 +149,7 @@ Reject Validator::check_window(const Window& w, std::uint32_t sequence, std::int
   if (!w.used || sequence > w.highest) return kPass;
   const std::uint32_t behind = w.highest - sequence;
   if (behind < kWindowBits) return (w.bits >> behind) & 1U ? Reject::kDuplicate : kPass;
-  if (saturating_sub(generation_ns, w.newest_generation_ns) >= params_.cycle.count()) return kPass;  // sender restarted
+  if (saturating_sub_ns(generation_ns, w.newest_generation_ns) >= params_.cycle.count()) return kPass;  // sender restarted
   return Reject::kReplay;
 }
 

@@ -42,6 +42,16 @@ TEST(SimClock, SleepJumpsForwardNeverBack) {
   EXPECT_EQ(clock.now(), TimePoint{milliseconds(100)});
 }
 
+TEST(Clock, StampDifferencesSaturateAtTheEndsOfTheRange) {
+  static_assert(saturating_sub_ns(5, 7) == -2);
+  static_assert(saturating_sub_ns(INT64_MAX, -1) == INT64_MAX);
+  static_assert(saturating_sub_ns(INT64_MIN, 1) == INT64_MIN);
+  static_assert(saturating_sub_ns(0, INT64_MIN) == INT64_MAX);
+  static_assert(saturating_sub_ns(-1, INT64_MIN) == INT64_MAX);
+  EXPECT_EQ(saturating_sub_ns(INT64_MAX, INT64_MAX), 0);
+  EXPECT_EQ(saturating_sub_ns(INT64_MIN, INT64_MAX), INT64_MIN);
+}
+
 TEST(Clock, MillisecondConversion) {
   EXPECT_DOUBLE_EQ(to_ms(Duration{1'500'000}), 1.5);
   EXPECT_DOUBLE_EQ(to_ms(TimePoint{milliseconds(250)}), 250.0);

@@ -54,6 +54,26 @@ TEST(LatencyEstimator, UnsynchronisedClockFallsBackToThePrior) {
   EXPECT_EQ(est.unsynchronised_bsms(), 1U);
 }
 
+// Stamps at the ends of the int64 range (a peer's clock gone wrong, or a forged BSM) count as
+// unsynchronised; neither the age nor the phase overflows (UBSan in the asan preset).
+TEST(LatencyEstimator, StampsAtTheEndsOfTheRangeAreUnsynchronisedNotOverflowed) {
+  LatencyEstimator est(params());
+  const std::int64_t now = ns(milliseconds(10'000));
+  est.observe(test::make_bsm(7, 1, INT64_MIN), platform::TimePoint{platform::Duration{now}});
+  est.observe(test::make_bsm(8, 1, INT64_MAX), platform::TimePoint{platform::Duration{now}});
+  EXPECT_EQ(est.unsynchronised_bsms(), 2U);
+  const LatencyEstimate e = est.estimate(7, Pose2D{}, platform::TimePoint{platform::Duration{INT64_MAX}}, 1000);
+  EXPECT_FALSE(e.clock_synchronised);
+  // The phase alone, of a synchronised peer whose stamps sit near the top of the range.
+  LatencyEstimator late(params());
+  const std::int64_t top = INT64_MAX - ns(milliseconds(5));
+  const Bsm bsm = test::make_bsm(9, 1, top - ns(milliseconds(130)));
+  late.observe(bsm, platform::TimePoint{platform::Duration{top}});
+  const LatencyEstimate p = late.estimate(9, bsm.pose, platform::TimePoint{platform::Duration{top}}, 1000);
+  EXPECT_TRUE(p.clock_synchronised);
+  EXPECT_NEAR(p.terms.asynchrony_ms, -30.0, 1e-6);
+}
+
 TEST(LatencyEstimator, Cv2xLatencyGivesMoreSteps) {
   LatencyEstimator::Params p = params();
   p.channel.model = LinkModel::kCv2x;

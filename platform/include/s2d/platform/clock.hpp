@@ -22,6 +22,14 @@ struct Timeline {
 };
 using TimePoint = Timeline::time_point;
 
+// a - b of two nanosecond stamps, clamped to the int64 range: stamps from outside (the
+// wire) can sit anywhere in it, and their plain difference would overflow.
+[[nodiscard]] constexpr std::int64_t saturating_sub_ns(std::int64_t a, std::int64_t b) noexcept {
+  std::int64_t d = 0;
+  if (!__builtin_sub_overflow(a, b, &d)) return d;
+  return b < 0 ? INT64_MAX : INT64_MIN;
+}
+
 [[nodiscard]] constexpr double to_ms(Duration d) noexcept { return static_cast<double>(d.count()) * 1e-6; }
 [[nodiscard]] constexpr double to_ms(TimePoint t) noexcept { return to_ms(t.time_since_epoch()); }
 
