@@ -125,9 +125,9 @@ Reject Validator::check_feature_fields(const FeatureMessage& m) const noexcept {
   }
   if (m.steps > params_.max_steps) return Reject::kValueRange;
   // steps <= max_steps keeps the product small; the sum can still leave the range.
+  const std::int64_t ahead = static_cast<std::int64_t>(m.steps) * params_.cycle.count();
   std::int64_t expected_target = 0;
-  if (__builtin_add_overflow(m.generation_ns, static_cast<std::int64_t>(m.steps) * params_.cycle.count(), &expected_target) ||
-      m.predicted_for_ns != expected_target) {
+  if (__builtin_add_overflow(m.generation_ns, ahead, &expected_target) || m.predicted_for_ns != expected_target) {
     return Reject::kValueRange;
   }
   for (std::size_t c = 0; c < m.channels; ++c) {
@@ -149,7 +149,8 @@ Reject Validator::check_window(const Window& w, std::uint32_t sequence, std::int
   if (!w.used || sequence > w.highest) return kPass;
   const std::uint32_t behind = w.highest - sequence;
   if (behind < kWindowBits) return (w.bits >> behind) & 1U ? Reject::kDuplicate : kPass;
-  if (saturating_sub_ns(generation_ns, w.newest_generation_ns) >= params_.cycle.count()) return kPass;  // sender restarted
+  // A sender restarted: its sequence begins anew, from a later generation time.
+  if (saturating_sub_ns(generation_ns, w.newest_generation_ns) >= params_.cycle.count()) return kPass;
   return Reject::kReplay;
 }
 

@@ -95,7 +95,9 @@ TEST(Scenario, CrossingPedestriansSetOffOnlyOnceTheVanIsUnderWay) {
     int at_rest = 0;
     auto run = run_route(sil_town(), spec, options, [&](const FrameView& view) {
       for (const Actor& a : view.scenario.world.actors()) {
-        if (a.behaviour != Behaviour::kScriptedWalker || !a.script.triggered || !set_off.insert(a.track_id).second) continue;
+        const bool newly_set_off = a.behaviour == Behaviour::kScriptedWalker && a.script.triggered &&
+                                   set_off.insert(a.track_id).second;
+        if (!newly_set_off) continue;
         const Agent& van = view.scenario.world.agents()[static_cast<std::size_t>(a.script.trigger.agent)];
         EXPECT_GT(a.script.trigger.lead_s, 0.0);
         at_rest += van.state.speed_m_s < 1.0 ? 1 : 0;
