@@ -388,28 +388,32 @@ class Builder {
     const Vec2 wait = nose.to_parent({0.8, strip});
     const Vec2 step_out = nose.to_parent({1.0, -0.5 * lane.width + 0.2});
     const Vec2 across = nose.to_parent({2.0, far_side});
-    // Triggered so that, at the lane's limit, the ego would arrive as the pedestrian reaches
-    // the middle of its lane.
+    // Set off so that the ego, at the pace it goes, arrives as the pedestrian reaches the
+    // middle of its lane (as the crossing's by the van's: build_crossing). The fixed distance
+    // before assumed the lane's limit, so a slower ego saw the pedestrian step out early; over
+    // seeds 1-8 the event's samples hidden from the ego and seen by a supporter went 154 of
+    // 754 -> 214 of 837; the expert's DS 100 on all eight either way, and expert-can's the
+    // same before and after (seed 1's pedestrian collision included).
     const double to_lane_centre = norm(step_out - wait) + 0.5 * lane.width - 0.2;
-    const double trigger = lane.speed_limit * to_lane_centre / speed + 4.0;
+    const double lead = to_lane_centre / speed;
 
     Chain ch = chain_around(net_, lane.id, front, 90.0 + r.uniform(0.0, 40.0), 120.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
-    add_event_walker({wait, step_out, across}, speed, step_out, trigger, child);
+    add_event_walker({wait, step_out, across}, speed, step_out, 4.0, child, -1, lead);
     add_leader(35.0);
     // An oncoming car that is level with the gap about when the pedestrian steps out.
     const auto& oncoming = oncoming_lanes(net_, lane);
     if (!oncoming.empty()) {
       const int o = oncoming.back();
       const LanePosition at_gap = net_.project(o, Pose2{wait.x, wait.y, 0.0});
-      // As far from the gap as the ego is from its trigger point, plus a little: both start
-      // from rest together.
+      // As far from the gap as the ego is from where the trigger fires at the lane's limit,
+      // plus a little: both start from rest together.
       const RouteTrack t = make_route_track(net_, sc_.route);
       double ego_site = 0.0;
       for (std::size_t k = 0; k < t.route.lanes.size(); ++k)
         if (t.route.lanes[k] == lane.id) ego_site = t.lane_start[k] + front;
-      const double distance = std::max(20.0, ego_site - trigger + 10.0);
+      const double distance = std::max(20.0, ego_site - (lane.speed_limit * lead + 4.0) + 10.0);
       std::vector<int> lanes;
       const LanePoint start = back_along(net_, o, at_gap.station, distance, r, false, &lanes);
       add_supporter(forward_route(net_, start.lane, start.station, 400.0, r, false, lanes));

@@ -81,31 +81,33 @@ TEST(Scenario, EveryEventPedestrianSetsOffDuringItsRoute) {
   }
 }
 
-// The crossing's pedestrians are set off by the van's own pace (lead_s), so they reach its
-// lane about when it does and it stops for them. (With a fixed distance that assumed 7 m/s,
-// a van starting at rest within that distance set them off at t = 0: they had crossed before
-// it came, and in seed 3 the ego never had them within 30 m ahead.)
-TEST(Scenario, CrossingPedestriansSetOffOnlyOnceTheVanIsUnderWay) {
-  for (std::uint64_t seed : {1u, 3u, 4u}) {
-    SCOPED_TRACE("seed " + std::to_string(seed));
-    const RouteSpec spec = scenario_route(*sil_town(), ScenarioKind::kPedestrianCrossing, seed);
-    RunOptions options;
-    options.world = quiet_world();
-    std::set<std::uint32_t> set_off;
-    int at_rest = 0;
-    auto run = run_route(sil_town(), spec, options, [&](const FrameView& view) {
-      for (const Actor& a : view.scenario.world.actors()) {
-        const bool newly_set_off = a.behaviour == Behaviour::kScriptedWalker && a.script.triggered &&
-                                   set_off.insert(a.track_id).second;
-        if (!newly_set_off) continue;
-        const Agent& van = view.scenario.world.agents()[static_cast<std::size_t>(a.script.trigger.agent)];
-        EXPECT_GT(a.script.trigger.lead_s, 0.0);
-        at_rest += van.state.speed_m_s < 1.0 ? 1 : 0;
-      }
-    });
-    ASSERT_TRUE(run.has_value()) << run.error().message;
-    EXPECT_FALSE(set_off.empty());
-    EXPECT_EQ(at_rest, 0) << "pedestrians set off while the van that should stop for them stood still";
+// The crossing's pedestrians are set off by the van's own pace and the blind spot's by the
+// ego's (lead_s), so they reach the lane about when it does. (With fixed distances that
+// assumed a speed, a van starting at rest within the crossing's set them off at t = 0: they
+// had crossed before it came, and in seed 3 the ego never had them within 30 m ahead.)
+TEST(Scenario, EventPedestriansSetOffOnlyOnceTheirTriggerIsUnderWay) {
+  for (ScenarioKind kind : {ScenarioKind::kPedestrianCrossing, ScenarioKind::kPedestrianBlindSpot}) {
+    for (std::uint64_t seed : {1u, 3u, 4u}) {
+      SCOPED_TRACE(std::string(to_string(kind)) + " seed " + std::to_string(seed));
+      const RouteSpec spec = scenario_route(*sil_town(), kind, seed);
+      RunOptions options;
+      options.world = quiet_world();
+      std::set<std::uint32_t> set_off;
+      int at_rest = 0;
+      auto run = run_route(sil_town(), spec, options, [&](const FrameView& view) {
+        for (const Actor& a : view.scenario.world.actors()) {
+          const bool newly_set_off = a.behaviour == Behaviour::kScriptedWalker && a.script.triggered &&
+                                     set_off.insert(a.track_id).second;
+          if (!newly_set_off) continue;
+          const Agent& by = view.scenario.world.agents()[static_cast<std::size_t>(a.script.trigger.agent)];
+          EXPECT_GT(a.script.trigger.lead_s, 0.0);
+          at_rest += by.state.speed_m_s < 1.0 ? 1 : 0;
+        }
+      });
+      ASSERT_TRUE(run.has_value()) << run.error().message;
+      EXPECT_FALSE(set_off.empty());
+      EXPECT_EQ(at_rest, 0) << "pedestrians set off while the vehicle they wait for stood still";
+    }
   }
 }
 
