@@ -340,7 +340,8 @@ class Builder {
     sc_.description = buffer;
   }
 
-  // Sets off when `by` (default: the ego) comes within trigger_distance of trigger_point.
+  // Sets off when `by` (default: the ego) comes within trigger_distance + lead_s x its speed
+  // of trigger_point (Trigger).
   std::uint32_t add_event_walker(std::vector<Vec2> path, double speed, Vec2 trigger_point, double trigger_distance,
                                  bool child = false, int by = -1, double lead_s = 0.0) {
     if (by < 0) by = sc_.ego;
@@ -621,6 +622,9 @@ class Builder {
     const LanePosition on_lane = net_.project(lane.id, Pose2{near_end.x, near_end.y, 0.0});
     const Vec2 conflict = net_.point_at(lane.id, on_lane.station);
     const double to_lane = norm(conflict - far_end);
+    // A fixed distance at 0.95 x the limit, unlike the other kinds' lead_s: set off by the
+    // ego's pace instead, the pedestrian was in the ego's sight more (seeds 1-8: 616 samples
+    // near the route against 275) but hidden behind the left lane's car in 1, not 11.
     const double trigger = 0.95 * lane.speed_limit * to_lane / speed + 5.0;
     add_event_walker({far_end, near_end, near_end + 2.0 * unit(near_end - far_end)}, speed, conflict, trigger);
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
