@@ -397,11 +397,12 @@ class Builder {
     // same before and after (seed 1's pedestrian collision included).
     const double to_lane_centre = norm(step_out - wait) + 0.5 * lane.width - 0.2;
     const double lead = to_lane_centre / speed;
+    constexpr double kTriggerMargin = 4.0;  // metres, on top of lead x the ego's speed
 
     Chain ch = chain_around(net_, lane.id, front, 90.0 + r.uniform(0.0, 40.0), 120.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
-    add_event_walker({wait, step_out, across}, speed, step_out, 4.0, child, -1, lead);
+    add_event_walker({wait, step_out, across}, speed, step_out, kTriggerMargin, child, -1, lead);
     add_leader(35.0);
     // An oncoming car that is level with the gap about when the pedestrian steps out.
     const auto& oncoming = oncoming_lanes(net_, lane);
@@ -414,7 +415,7 @@ class Builder {
       double ego_site = 0.0;
       for (std::size_t k = 0; k < t.route.lanes.size(); ++k)
         if (t.route.lanes[k] == lane.id) ego_site = t.lane_start[k] + front;
-      const double distance = std::max(20.0, ego_site - (lane.speed_limit * lead + 4.0) + 10.0);
+      const double distance = std::max(20.0, ego_site - (lane.speed_limit * lead + kTriggerMargin) + 10.0);
       std::vector<int> lanes;
       const LanePoint start = back_along(net_, o, at_gap.station, distance, r, false, &lanes);
       add_supporter(forward_route(net_, start.lane, start.station, 400.0, r, false, lanes));

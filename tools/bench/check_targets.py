@@ -10,6 +10,7 @@ any python3 runs it. The targets are the issue's, single thread, against the war
 
 import argparse
 import json
+import operator
 import sys
 
 # (case name, shape, peer or None, field, comparison, bound, what the issue asks)
@@ -52,8 +53,7 @@ def find(records, name, shape, peer, threads=1):
     return None
 
 
-def holds(value, comparison, bound):
-    return value >= bound if comparison == ">=" else value > bound if comparison == ">" else value < bound
+HOLDS = {">=": operator.ge, ">": operator.gt, "<": operator.lt}
 
 
 def main():
@@ -77,7 +77,7 @@ def main():
             missed += 1
             print(f"MISSING  {what}: no {name} {shape or ''} record{' with peer ' + peer if peer else ''}")
             continue
-        ok = holds(r[field], comparison, bound)
+        ok = HOLDS[comparison](r[field], bound)
         missed += not ok
         print(f"{'ok' if ok else 'MISSED':8s} {what}: {field} {r[field]:.3f} ({r['ms']:.3f} ms), target {comparison} {bound:g}")
     for name, shape, peer, field, what in REPORTS:

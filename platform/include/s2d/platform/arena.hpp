@@ -37,9 +37,9 @@ class Arena {
   // Bumped one after another, maps whose size is a multiple of the page would all start at
   // the same page offset, so the same cell of every map would fall into the same L1 sets
   // (whose index is address bits 6-11), and a kernel reading five maps side by side would
-  // evict its own lines: the attention over five 28 MB maps ran about 15 % slower that way (Zen 5,
-  // docs/architecture.md, "Memory"). 13 lines is coprime with the 64 lines of a page, so all
-  // 64 offsets come before one repeats. The cost: under a page per large buffer.
+  // evict its own lines: the attention over five 28 MB maps ran about 15 % slower that way
+  // (Zen 5, docs/architecture.md, "Memory"). 13 lines is coprime with the 64 lines of a
+  // page, so all 64 offsets come before one repeats. The cost: under a page per large buffer.
   static constexpr std::size_t kColourPeriod = 4096;
   static constexpr std::size_t kColourStep = 13 * 64;
   static constexpr std::size_t kColouredFrom = std::size_t{64} << 10;
