@@ -6,7 +6,8 @@
 #   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
 #   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame:
-#      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second;
+#      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second,
+#      then 4 grown by the stride-4 stage (lr 1e-3) and 4 more (lr 5e-4);
 #   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
 #      frozen detector, every 6th frame, latency 0-600 ms and pose noise;
 #   4. the fused map's own decoder (a copy of the ego's at start), trained with the fusion
@@ -15,7 +16,9 @@
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # Measured from nothing on the 2 cores of the Zen 5 host (2026-12-22, nothing else running):
 # 46 minutes in all, training alone 40.7 (datasets 1.2, detector 22.6 + 6.0 for the grown 3
-# epochs, fusion 6.0, fused decoder 6.1, evaluation 7.6); about 61 minutes of training
+# epochs, fusion 6.0, fused decoder 6.1, evaluation 7.6), before the stride-4 stage; its two
+# detector steps took 6.8 and 7.0 minutes (2026-12-24), so about 60 minutes in all and 54 of
+# training (an estimate: the whole recipe has not been run again since); about 61 minutes of training
 # before the mirror's faster forms of that day. On a slower host (AMD EPYC family 23, AVX2
 # only; 2026-12-21, before those forms) a detector epoch took 9.6 minutes with the grown
 # backbone and a fusion epoch 4.9, so the whole recipe took about 3 hours
@@ -56,17 +59,31 @@ resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
 shallow="$work/detector_blocks1"
 if [ ! -f "$shallow/perception_default.safetensors" ]; then
   $train_detector --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 12 --batch 4 --lr 2e-3 \
-    --seed 1 --down-blocks 1 --note "ego detector, every agent's sweeps" $(resume "$shallow")
+    --seed 1 --down-blocks 1 --deep-blocks 0 --note "ego detector, every agent's sweeps" $(resume "$shallow")
 fi
 detector="$work/detector"
 if [ ! -f "$detector/perception_default.safetensors" ]; then
   $train_detector --init "$shallow/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
-    --out "$detector" --epochs 3 --batch 4 --lr 5e-4 --seed 1 \
+    --out "$detector" --epochs 3 --batch 4 --lr 5e-4 --seed 1 --deep-blocks 0 \
     --note "ego detector grown by a second extra stride-2 block (identity at start), trained on" $(resume "$detector")
+fi
+# The stride-4 stage grown into the detector (its merge starting as [I | 0], so the grown
+# detector starts where the last one left off), then trained on at a lower rate.
+deep="$work/detector_deep"
+if [ ! -f "$deep/perception_default.safetensors" ]; then
+  $train_detector --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
+    --out "$deep" --epochs 4 --batch 4 --lr 1e-3 --seed 1 \
+    --note "ego detector grown by the stride-4 stage, trained on" $(resume "$deep")
+fi
+deeper="$work/detector_deep2"
+if [ ! -f "$deeper/perception_default.safetensors" ]; then
+  $train_detector --init "$deep/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
+    --out "$deeper" --epochs 4 --batch 4 --lr 5e-4 --seed 2 \
+    --note "the stride-4 detector trained on" $(resume "$deeper")
 fi
 fusion="$work/fusion"
 if [ ! -f "$fusion/perception_default.safetensors" ]; then
-  $train_fusion --stage fusion --init "$detector/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
+  $train_fusion --stage fusion --init "$deeper/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
     --every 6 --out "$fusion" --epochs 4 --seed 1 \
     --note "fusion (query projection, feed-forward layer) on the frozen detector" $(resume "$fusion")
 fi

@@ -46,12 +46,12 @@ warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta")
 # metadata names another profile; shapes are checked tensor by tensor).
 _DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
                 cell=0.25, sensor_height=1.8, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
-                feature_channels=32, down_channels=64, down_blocks=2, head_channels=32, attention_heads=1,
+                feature_channels=32, down_channels=64, down_blocks=2, deep_channels=64, deep_blocks=3, head_channels=32, attention_heads=1,
                 attention_projections="query", attention_confidence=False, ffn_channels=64, max_candidates=256,
                 max_detections=128, min_score=0.1, nms_iou=0.1)
 PROFILES = {
     "default": _DEFAULT,
-    "paper": dict(_DEFAULT, name="paper", cell=0.125, down_blocks=1, max_pillars=40000, pillar_channels=64, feature_channels=64,
+    "paper": dict(_DEFAULT, name="paper", cell=0.125, down_blocks=1, deep_blocks=0, max_pillars=40000, pillar_channels=64, feature_channels=64,
                   down_channels=128, head_channels=64, attention_projections="all", attention_confidence=True,
                   ffn_channels=128),
 }
@@ -71,7 +71,8 @@ def profile_signature(profile):
             f"{g(p['cell'])} P {p['pillar_channels']} D {p['feature_channels']} B {p['down_channels']} "
             f"blocks {p['down_blocks']} Hc {p['head_channels']} heads {p['attention_heads']} "
             f"proj {PROJECTION_CODES[p['attention_projections']]} conf {int(p['attention_confidence'])} "
-            f"F {p['ffn_channels']} h {g(p['sensor_height'])}")
+            f"F {p['ffn_channels']} h {g(p['sensor_height'])}"
+            + (f" deep {p['deep_blocks']} B4 {p['deep_channels']}" if p["deep_blocks"] > 0 else ""))
 
 
 def grid_shape(profile):
@@ -238,6 +239,13 @@ class Backbone(nn.Module):
         for k in range(1 + pr["down_blocks"]):
             setattr(self, f"down{k}", ConvBnRelu(D if k == 0 else B, B, 3, stride=2 if k == 0 else 1))
         self.down_count = 1 + pr["down_blocks"]
+        # The stride-4 stage (runtime/include/s2d/runtime/perception/perception_model.hpp).
+        B4, self.deep_count = pr["deep_channels"], pr["deep_blocks"]
+        for k in range(self.deep_count):
+            setattr(self, f"deep{k}", ConvBnRelu(B if k == 0 else B4, B4, 3, stride=2 if k == 0 else 1))
+        if self.deep_count:
+            self.deep_up = DeconvBnRelu(B4, B)
+            self.mid = ConvBnRelu(2 * B, B, 1)
         self.up = DeconvBnRelu(B, D)
         self.merge = ConvBnRelu(2 * D, D, 1)
 
@@ -246,6 +254,11 @@ class Backbone(nn.Module):
         x = c0
         for k in range(self.down_count):
             x = getattr(self, f"down{k}")(x)
+        if self.deep_count:
+            d = x
+            for k in range(self.deep_count):
+                d = getattr(self, f"deep{k}")(d)
+            x = self.mid(torch.cat([x, self.deep_up(d)], 1))
         return self.merge(torch.cat([c0, self.up(x)], 1))
 
 
@@ -473,6 +486,12 @@ def signature_blocks(geometry):
     return int(found.group(1)) if found else None
 
 
+def signature_deep_blocks(geometry):
+    """The stride-4 stage's block count in a profile_signature() line (0: the line has none)."""
+    found = re.search(r"\bdeep (\d+)\b", geometry or "")
+    return int(found.group(1)) if found else 0
+
+
 def _load_tensors(model, tensors, path, keep=(), missing_hint=""):
     """Every tensor of the model's state from a loaded safetensors file, checked by name, dtype
     and shape; those whose names start with one of `keep` stay as the model has them."""
@@ -507,30 +526,36 @@ def identity_conv_bn(block):
 
 def grow_from_safetensors(path, profile):
     """A model of `profile` that starts from the weights of `path`, written for the same profile
-    with fewer backbone blocks: every tensor of the file is taken as it is, and the blocks the
-    file lacks (backbone.down{k}) start as identities, so the grown model's outputs equal the
-    file's. -> (model, names of the grown blocks)."""
+    with fewer backbone blocks at stride 2 and/or without the stride-4 stage: every tensor of
+    the file is taken as it is, the stride-2 blocks the file lacks (backbone.down{k}) and the
+    stride-4 stage's merge (backbone.mid, [I | 0] over [d, u4]) start as identities, and the
+    rest of that stage keeps PyTorch's initialisation, which the zero half of `mid` hides. So
+    the grown model's outputs equal the file's. -> (model, names of the grown layers)."""
     tensors, metadata = s2d_safetensors.load(path)
     if metadata.get("profile") != profile["name"]:
         raise ValueError(f"{path}: weights are for profile {metadata.get('profile')!r}, not {profile['name']!r}")
-    # Everything but the block count must be the profile's: equal tensor shapes alone would
+    # Everything but the block counts must be the profile's: equal tensor shapes alone would
     # let weights for another cell size or sensor height through.
     geometry = metadata.get("geometry", "")
-    blocks = signature_blocks(geometry)
+    blocks, deep = signature_blocks(geometry), signature_deep_blocks(geometry)
     if blocks is None or blocks > profile["down_blocks"]:
         raise ValueError(f"{path}: geometry {geometry!r} has no backbone to grow into {profile_signature(profile)!r}")
-    if geometry != profile_signature(dict(profile, down_blocks=blocks)):
+    if deep not in (0, profile["deep_blocks"]):
+        raise ValueError(f"{path}: geometry {geometry!r} has a stride-4 stage of another depth than "
+                         f"{profile_signature(profile)!r} (only a missing stage can be grown)")
+    if geometry != profile_signature(dict(profile, down_blocks=blocks, deep_blocks=deep)):
         raise ValueError(f"{path}: geometry {geometry!r} differs from {profile_signature(profile)!r} by more than "
                          "the backbone blocks")
     model = PerceptionModel(profile)
     state = model.state_dict()
-    grown = sorted({key.split(".")[1] for key in state
-                    if key.startswith("backbone.down") and not key.endswith("num_batches_tracked") and key not in tensors})
-    for name in grown:
-        identity_conv_bn(getattr(model.backbone, name))
-    _load_tensors(model, tensors, path, keep=tuple(f"backbone.{g}." for g in grown),
+    missing = sorted({key.split(".")[1] for key in state
+                      if key.startswith("backbone.") and not key.endswith("num_batches_tracked") and key not in tensors})
+    for name in missing:
+        if name.startswith("down") or name == "mid":
+            identity_conv_bn(getattr(model.backbone, name))
+    _load_tensors(model, tensors, path, keep=tuple(f"backbone.{g}." for g in missing),
                   missing_hint=" (only backbone blocks can be grown)")
-    return model, grown
+    return model, missing
 
 
 def load_safetensors(path, profile=None):

@@ -67,6 +67,21 @@ def main():
         higher = dict(DEFAULT, sensor_height=2.0)
         height = refuses(lambda: sp.grow_from_safetensors(path, higher))
         check("another sensor height is refused", height is not None and "differs" in height, str(height))
+        # The committed weights' path: a file without the stride-4 stage grown by all of it.
+        flat = dict(fewer, deep_blocks=0)
+        flat_model = sp.randomise(sp.PerceptionModel(flat), seed=8).eval()
+        flat_path = os.path.join(tmp, "flat.safetensors")
+        sp.export_safetensors(flat_model, flat_path)
+        deep_grown, deep_names = sp.grow_from_safetensors(flat_path, DEFAULT)
+        deep_grown.eval()
+        stage = [f"deep{k}" for k in range(DEFAULT["deep_blocks"])] + ["deep_up", f"down{DEFAULT['down_blocks']}", "mid"]
+        check("the stride-4 stage is named", deep_names == sorted(stage), str(deep_names))
+        for label, a, b in zip(("heatmap", "regression"), heads(flat_model, canvas), heads(deep_grown, canvas)):
+            err = float((a - b).abs().max())
+            check(f"{label} with a grown stride-4 stage equals the file's", err == 0.0, f"max abs difference {err}")
+        other_depth = dict(DEFAULT, deep_blocks=DEFAULT["deep_blocks"] + 1)
+        depth = refuses(lambda: sp.grow_from_safetensors(path, other_depth))
+        check("a stride-4 stage of another depth is refused", depth is not None and "another depth" in depth, str(depth))
         shallower = dict(DEFAULT, down_blocks=DEFAULT["down_blocks"] - 2)
         shrink = refuses(lambda: sp.grow_from_safetensors(path, shallower))
         check("a file deeper than the profile is refused", shrink is not None and "no backbone to grow" in shrink,

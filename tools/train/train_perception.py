@@ -452,7 +452,8 @@ def _started_from_text(stage):
     return (f", starting from a detector trained for {start.get('epochs')} epoch(s) (seed {start.get('seed')}) on "
             + _sources_text((start.get("data") or {}).get("train", []))
             + (f" with {start.get('down_blocks')} extra block(s) at stride 2" if start.get("down_blocks") is not None else "")
-            + (f", grown by {', '.join(grown)} (starting as identity)" if grown else "")
+            + (f" and {start.get('deep_blocks')} at stride 4" if start.get("deep_blocks") else "")
+            + (f", grown by {', '.join(grown)} (starting with the file's outputs)" if grown else "")
             + _started_from_text(start))
 
 
@@ -460,7 +461,7 @@ def write_model_card(out, args, profile, train, val, history, weights_name, star
     """The card of a detector-stage run (stage 1 of 2)."""
     stage = {"stage": "detector", "trained": "encoder + decoder (ego detector)", "epochs": len(history),
              "batch": args.batch, "lr": args.lr, "seed": args.seed, "agents": args.agents,
-             "down_blocks": profile["down_blocks"],
+             "down_blocks": profile["down_blocks"], "deep_blocks": profile["deep_blocks"],
              **({"heatmap_class_weights": dict(zip(sp.CLASSES, args.class_weights))} if args.class_weights else {}),
              "data": {"train": train.sources, "val": val.sources if val else []},
              "last_epoch": history[-1] if history else None}
@@ -502,6 +503,7 @@ def detector_stage_of(init, metadata):
     blocks = sp.signature_blocks(metadata.get("geometry"))
     if blocks is not None:
         stage["down_blocks"] = blocks
+        stage["deep_blocks"] = sp.signature_deep_blocks(metadata.get("geometry"))
     if "detector" in metadata:
         stage.update(json.loads(metadata["detector"]))
         stage["weights"] = path
@@ -611,13 +613,16 @@ def cosine_lr(optimiser, lr, epoch, epochs):
 def train_detector(args, profile):
     if args.down_blocks is not None:
         profile = dict(profile, down_blocks=args.down_blocks)
+    if args.deep_blocks is not None:
+        profile = dict(profile, deep_blocks=args.deep_blocks)
     model, grown, started_from = sp.PerceptionModel(profile), [], None
     if args.init:
         model, grown = sp.grow_from_safetensors(args.init, profile)
         started_from = detector_stage_of(args.init, sp.s2d_safetensors.load(args.init)[1])
         started_from.pop("via", None)  # about that file's own fusion stage, not this run
         started_from["grown_by"] = grown
-        tqdm.write(f"starting from {args.init}" + (f"; grown by {', '.join(grown)} (identity)" if grown else ""))
+        tqdm.write(f"starting from {args.init}" + (f"; grown by {', '.join(grown)} (the file's outputs at start)"
+                                                   if grown else ""))
     optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
     history, first_epoch = [], 0
     checkpoint = os.path.join(args.out, "checkpoint.pt")
@@ -774,6 +779,9 @@ def main():
     ap.add_argument("--down-blocks", type=int, default=None,
                     help="detector stage: this many extra stride-2 blocks instead of the profile's (weights to "
                          "grow from with --init; the runtime loads only the profile's own)")
+    ap.add_argument("--deep-blocks", type=int, default=None,
+                    help="detector stage: this many stride-4 blocks instead of the profile's (0: no stride-4 stage; "
+                         "weights to grow from with --init)")
     ap.add_argument("--max-latency-frames", type=int, default=3,
                     help="fusion stage: a supporter's data is 0..L frames old (default 3: 0-600 ms at 0.2 s)")
     ap.add_argument("--pose-noise-m", type=float, default=0.2, help="fusion stage: sigma of a supporter's x, y noise")
@@ -793,6 +801,8 @@ def main():
         ap.error("--stage fusion needs --init WEIGHTS.safetensors")
     if args.down_blocks is not None and (args.stage != "detector" or args.down_blocks < 0):
         ap.error("--down-blocks N (N >= 0) is for --stage detector")
+    if args.deep_blocks is not None and (args.stage != "detector" or args.deep_blocks < 0):
+        ap.error("--deep-blocks N (N >= 0) is for --stage detector")
     if args.max_latency_frames < 0:
         ap.error("--max-latency-frames must be >= 0")
     if args.class_weights and args.stage != "detector":

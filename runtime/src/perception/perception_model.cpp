@@ -86,6 +86,19 @@ Expected<kernels::PackedConv, InitError> conv_bn_relu(WeightReader& w, const std
   return packed;
 }
 
+// ConvTranspose2d 2x2 stride 2 (no bias) -> BatchNorm2d -> ReLU: `<prefix>.conv.weight`
+// ([in][out][2][2]) and `<prefix>.bn.*`.
+Expected<kernels::PackedConvTranspose, InitError> deconv_bn_relu(WeightReader& w, const std::string& prefix, int in,
+                                                                 int out, platform::Arena& arena) {
+  auto weight = w.get<4>(prefix + ".conv.weight", {in, out, 2, 2});
+  if (!weight) return unexpected(weight.error());
+  auto bn = w.batch_norm(prefix + ".bn", out);
+  if (!bn) return unexpected(bn.error());
+  auto packed = kernels::pack_conv_transpose2d(in, out, 2, 0, Activation::kRelu, {*weight, {}, &*bn, {}}, arena);
+  if (!packed) return unexpected(in_file(w.file(), InitError{prefix + ": " + packed.error().message}));
+  return packed;
+}
+
 // A 1x1 Conv2d with bias: `<prefix>.weight`, `<prefix>.bias`.
 Expected<kernels::PackedConv, InitError> conv1x1(WeightReader& w, const std::string& prefix, int in, int out,
                                                   Activation activation, platform::Arena& arena) {
@@ -121,12 +134,9 @@ struct PerceptionModel::Layers {
       if (!d) return unexpected(d.error());
       m.down_[k] = *d;
     }
-    auto up_weight = w.get<4>("backbone.up.conv.weight", {B, D, 2, 2});
-    if (!up_weight) return unexpected(up_weight.error());
-    auto up_bn = w.batch_norm("backbone.up.bn", D);
-    if (!up_bn) return unexpected(up_bn.error());
-    auto up = kernels::pack_conv_transpose2d(B, D, 2, 0, Activation::kRelu, {*up_weight, {}, &*up_bn, {}}, arena);
-    if (!up) return unexpected(in_file(w.file(), InitError{"backbone.up: " + up.error().message}));
+    if (auto s = load_deep_stage(m, w, arena); !s) return s;
+    auto up = deconv_bn_relu(w, "backbone.up", B, D, arena);
+    if (!up) return unexpected(up.error());
     m.up_ = *up;
     auto merge = conv_bn_relu(w, "backbone.merge", {D, D}, D, 1, 1, arena);
     if (!merge) return unexpected(merge.error());
@@ -136,6 +146,25 @@ struct PerceptionModel::Layers {
       if (auto s = load_decoder(m.fused_decoder_, kFusedDecoder, p, w, arena); !s) return s;
     }
     return load_fusion(m, w, arena);
+  }
+
+  static Expected<void, InitError> load_deep_stage(PerceptionModel& m, WeightReader& w, platform::Arena& arena) {
+    const PerceptionProfile& p = m.profile_;
+    const int B = p.down_channels, B4 = p.deep_channels;
+    m.deep_count_ = p.deep_blocks;
+    if (m.deep_count_ == 0) return {};
+    for (int k = 0; k < m.deep_count_; ++k) {
+      auto d = conv_bn_relu(w, "backbone.deep" + std::to_string(k), {k == 0 ? B : B4}, B4, 3, k == 0 ? 2 : 1, arena);
+      if (!d) return unexpected(d.error());
+      m.deep_[k] = *d;
+    }
+    auto up = deconv_bn_relu(w, "backbone.deep_up", B4, B, arena);
+    if (!up) return unexpected(up.error());
+    m.deep_up_ = *up;
+    auto mid = conv_bn_relu(w, "backbone.mid", {B, B}, B, 1, 1, arena);
+    if (!mid) return unexpected(mid.error());
+    m.mid_ = *mid;
+    return {};
   }
 
   // Folds the PFN's batch-norm into its linear layer (the kernel takes W x + b).
@@ -256,6 +285,13 @@ std::vector<WeightSpec> weight_specs(const PerceptionProfile& p, Decoders decode
   bn("pfn.bn", P);
   block("backbone.conv0", {D, P, 3, 3});
   for (int k = 0; k <= p.down_blocks; ++k) block("backbone.down" + std::to_string(k), {B, k == 0 ? D : B, 3, 3});
+  const std::int64_t B4 = p.deep_channels;
+  for (int k = 0; k < p.deep_blocks; ++k) block("backbone.deep" + std::to_string(k), {B4, k == 0 ? B : B4, 3, 3});
+  if (p.deep_blocks > 0) {
+    specs.push_back({"backbone.deep_up.conv.weight", {B4, B, 2, 2}});  // transposed: [in][out][k][k]
+    bn("backbone.deep_up.bn", B);
+    block("backbone.mid", {B, 2 * B, 1, 1});
+  }
   specs.push_back({"backbone.up.conv.weight", {B, D, 2, 2}});
   bn("backbone.up.bn", D);
   block("backbone.merge", {D, 2 * D, 1, 1});
@@ -297,7 +333,8 @@ Expected<void, InitError> write_random_weights(const PerceptionProfile& profile,
     std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
     const std::string& name = spec.name;
     // ConvTranspose2d weights are [in][out][k][k]: the fan-in is in * k * k / 4 per output.
-    const std::int64_t fan_in = name.find(".up.") != std::string::npos ? spec.shape[0]
+    const bool transposed = name.find("up.conv.weight") != std::string::npos;  // backbone.up, backbone.deep_up
+    const std::int64_t fan_in = transposed                                    ? spec.shape[0]
                                 : spec.shape.size() > 1                 ? n / spec.shape[0]
                                                                         : 1;
     const float bound = std::sqrt(3.0F / static_cast<float>(fan_in));
@@ -329,13 +366,15 @@ std::size_t arena_bytes_for(const PerceptionProfile& p) noexcept {
   const std::size_t B = static_cast<std::size_t>(p.down_channels), Hc = static_cast<std::size_t>(p.head_channels);
   const std::size_t F = static_cast<std::size_t>(p.ffn_channels);
   const auto pad16 = [](std::size_t c) { return (c + 15) / 16 * 16; };
+  const std::size_t B4 = static_cast<std::size_t>(p.deep_channels), deep = static_cast<std::size_t>(p.deep_blocks);
   const std::size_t maps = cells * (P + 3 * D + Hc + kClasses + kBoxChannels * kClasses + 2 + 2 * D + F) +
-                           2 * cells / 4 * B;
+                           2 * cells / 4 * B + (deep > 0 ? 2 * cells / 16 * B4 + cells / 4 * B : 0);
   const std::size_t pillar = static_cast<std::size_t>(p.grid.max_pillars) *
                              (static_cast<std::size_t>(p.grid.max_points_per_pillar) * 4 + P + 3);
   const std::size_t weights = 9 * pad16(D) * P + 9 * pad16(B) * (D + B * static_cast<std::size_t>(p.down_blocks)) +
                               4 * pad16(D) * B + pad16(D) * 2 * D + 2 * (9 * pad16(Hc) * D + 2 * 32 * Hc) +
-                              4 * pad16(D) * D + pad16(F) * D + pad16(D) * (F + D);
+                              4 * pad16(D) * D + pad16(F) * D + pad16(D) * (F + D) +
+                              (deep > 0 ? 9 * pad16(B4) * (B + B4 * (deep - 1)) + 4 * pad16(B) * B4 + pad16(B) * 2 * B : 0);
   const std::size_t scratch = kernels::fuse_attention_scratch(static_cast<int>(w), p.feature_channels, kernels::kMaxAgents);
   return 4 * (maps + pillar + cells + weights + scratch) + (std::size_t{4} << 20);
 }
@@ -407,6 +446,11 @@ Expected<void, InitError> PerceptionModel::allocate(platform::Arena& arena) {
   c0_ = map(H, W, D);
   down_a_ = map(H / 2, W / 2, p.down_channels);
   down_b_ = map(H / 2, W / 2, p.down_channels);
+  if (p.deep_blocks > 0) {
+    deep_a_ = map(H / 4, W / 4, p.deep_channels);
+    deep_b_ = map(H / 4, W / 4, p.deep_channels);
+    deep_up_map_ = map(H / 2, W / 2, p.down_channels);
+  }
   up_map_ = map(H, W, D);
   features_ = map(H, W, D);
   shared_map_ = map(H, W, p.head_channels);
@@ -476,6 +520,17 @@ Status PerceptionModel::encode(std::span<const float> xyzi, std::size_t point_co
   conv(down_[0], c0_, in);
   for (int k = 1; k < down_count_; ++k) {
     conv(down_[k], in, out);
+    std::swap(in, out);
+  }
+  if (deep_count_ > 0) {
+    Hwc deep_in = deep_a_, deep_out = deep_b_;
+    conv(deep_[0], in, deep_in);
+    for (int k = 1; k < deep_count_; ++k) {
+      conv(deep_[k], deep_in, deep_out);
+      std::swap(deep_in, deep_out);
+    }
+    conv_transpose(deep_up_, deep_in, deep_up_map_);
+    conv(mid_, in, deep_up_map_, out);  // [d, u4] as two sources, as merge does below
     std::swap(in, out);
   }
   conv_transpose(up_, in, up_map_);

@@ -33,6 +33,8 @@ constexpr PerceptionProfile make_default() {
   p.feature_channels = 32;
   p.down_channels = 64;
   p.down_blocks = 2;
+  p.deep_channels = 64;
+  p.deep_blocks = 3;
   p.head_channels = 32;
   p.attention_heads = 1;
   p.attention_projections = kernels::AttentionProjections::kQuery;
@@ -52,6 +54,7 @@ constexpr PerceptionProfile make_paper() {
   p.feature_channels = 64;
   p.down_channels = 128;
   p.down_blocks = 1;
+  p.deep_blocks = 0;
   p.head_channels = 64;
   p.attention_heads = 1;
   p.attention_projections = kernels::AttentionProjections::kAll;
@@ -96,7 +99,9 @@ std::string profile_signature(const PerceptionProfile& p) {
                 g(p.grid.cell), p.pillar_channels, p.feature_channels, p.down_channels, p.down_blocks, p.head_channels,
                 p.attention_heads, projections_code(p.attention_projections), p.attention_confidence ? 1 : 0,
                 p.ffn_channels, g(p.sensor_height_m));
-  return line;
+  std::string signature = line;
+  if (p.deep_blocks > 0) signature += " deep " + std::to_string(p.deep_blocks) + " B4 " + std::to_string(p.deep_channels);
+  return signature;
 }
 
 platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
@@ -106,6 +111,9 @@ platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
   if (!p.grid.valid()) return fail("invalid pillar grid");
   if (!(p.sensor_height_m >= 0.0F && p.sensor_height_m < 20.0F)) return fail("sensor_height_m must be in [0, 20) m");
   if (p.rows() % 2 != 0 || p.cols() % 2 != 0) return fail("H and W must be even (one stride-2 stage)");
+  if (p.deep_blocks > 0 && (p.rows() % 4 != 0 || p.cols() % 4 != 0)) {
+    return fail("H and W must be divisible by 4 with a stride-4 stage");
+  }
   const auto channels_ok = [](int c, int max) { return c >= 1 && c <= max; };
   if (!channels_ok(p.pillar_channels, kernels::kMaxPillarChannels)) return fail("pillar_channels out of range");
   if (!channels_ok(p.feature_channels, kernels::kMaxAttentionChannels)) return fail("feature_channels out of range");
@@ -114,6 +122,8 @@ platform::Expected<void, InitError> validate(const PerceptionProfile& p) {
     return fail("channel counts out of range");
   }
   if (p.down_blocks < 0 || p.down_blocks > 7) return fail("down_blocks must be 0..7");
+  if (p.deep_blocks < 0 || p.deep_blocks > 8) return fail("deep_blocks must be 0..8");
+  if (p.deep_blocks > 0 && !channels_ok(p.deep_channels, kernels::kMaxConvChannels)) return fail("deep_channels out of range");
   const int d = p.attention_heads > 0 ? p.feature_channels / p.attention_heads : 0;
   if (d == 0 || p.feature_channels % p.attention_heads != 0 || d < 4 || (d & (d - 1)) != 0) {
     return fail("attention_heads must divide D into powers of two >= 4");

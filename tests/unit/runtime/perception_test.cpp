@@ -30,6 +30,7 @@ PerceptionProfile tiny_profile() {
   p.pillar_channels = 8;
   p.feature_channels = 16;
   p.down_channels = 16;
+  p.deep_channels = 16;
   p.head_channels = 8;
   p.ffn_channels = 16;
   p.attention_heads = 2;
@@ -115,8 +116,13 @@ TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   PerceptionProfile odd = default_profile();
   odd.grid.x_max = 36.25F;  // 289 columns
   EXPECT_FALSE(validate(odd).has_value());
+  PerceptionProfile not_by_four = default_profile();
+  not_by_four.grid.x_max = 36.5F;  // 290 columns: even, but H/4 x W/4 has no integer width
+  EXPECT_FALSE(validate(not_by_four).has_value());
+  not_by_four.deep_blocks = 0;
+  EXPECT_TRUE(validate(not_by_four).has_value());
   EXPECT_EQ(profile_signature(default_profile()),
-            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 2 Hc 32 heads 1 proj q conf 0 F 64 h 1.8");
+            "grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 2 Hc 32 heads 1 proj q conf 0 F 64 h 1.8 deep 3 B4 64");
   EXPECT_EQ(profile_signature(paper),
             "grid -36 36 -12 12 -3 1 0.125 P 64 D 64 B 128 blocks 1 Hc 64 heads 1 proj 1 conf 1 F 128 h 1.8");
 }

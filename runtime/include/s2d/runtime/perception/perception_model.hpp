@@ -7,7 +7,12 @@
 //           backbone -> F (H x W x D, channels-last; the paper's Eq. 1)
 //             conv0  3x3 P -> D, BN, ReLU                      at H x W      (c0)
 //             down0  3x3 stride 2 D -> B, BN, ReLU             at H/2 x W/2
-//             down_k 3x3 B -> B, BN, ReLU (k = 1..down_blocks)
+//             down_k 3x3 B -> B, BN, ReLU (k = 1..down_blocks)            (d)
+//             where the profile has a stride-4 stage (deep_blocks > 0):
+//               deep0  3x3 stride 2 B -> B4, BN, ReLU          at H/4 x W/4
+//               deep_k 3x3 B4 -> B4, BN, ReLU (k = 1..deep_blocks - 1)
+//               deep_up ConvTranspose 2x2 stride 2 B4 -> B, BN, ReLU at H/2 x W/2 (u4)
+//               mid    1x1 over [d, u4] -> B, BN, ReLU         replaces d
 //             up     ConvTranspose 2x2 stride 2 B -> D, BN, ReLU  at H x W   (u)
 //             merge  1x1 over [c0, u] -> D, BN, ReLU           = F
 //   decode: CenterPoint-style heads (Yin et al. CVPR 2021; the paper's Eq. 2):
@@ -133,7 +138,9 @@ class PerceptionModel {
   bool has_fused_decoder_ = false;
   kernels::PackedConv down_[8];
   int down_count_ = 0;
-  kernels::PackedConvTranspose up_;
+  kernels::PackedConv deep_[8], mid_;  // the stride-4 stage, deep_count_ of them (0: none)
+  int deep_count_ = 0;
+  kernels::PackedConvTranspose up_, deep_up_;
   kernels::PackedAttention attention_;
 
   // Buffers.
@@ -141,6 +148,7 @@ class PerceptionModel {
   kernels::ScatterState scatter_;
   std::span<float> pillar_features_;
   kernels::Hwc canvas_, c0_, down_a_, down_b_, up_map_, features_, shared_map_, heatmap_, regression_;
+  kernels::Hwc deep_a_, deep_b_, deep_up_map_;
   kernels::Hwc channel_max_, confidence_, attended_, hidden_, fused_;
   std::span<float> attention_scratch_;
   kernels::GaussianKernel gaussian_{};

@@ -33,6 +33,12 @@ struct PerceptionProfile {
   int feature_channels = 64; // D: the BEV feature map F (Eq. 1), what supporters send
   int down_channels = 64;    // B: the stride-2 stage of the backbone
   int down_blocks = 1;       // extra 3x3 B -> B convolutions at stride 2
+  // The stride-4 stage: deep_blocks 3x3 convolutions at H/4 x W/4 (the first of stride 2,
+  // B -> B4, the rest B4 -> B4), brought back to stride 2 by a 2x2 transposed convolution
+  // (B4 -> B) and merged with the stride-2 map by a 1x1 over [d, u4] -> B. 0: no such stage.
+  // It widens what the heads see from 15 to 37 cells (docs/architecture.md, "Perception").
+  int deep_channels = 64;    // B4
+  int deep_blocks = 0;
   int head_channels = 32;    // the shared 3x3 convolution in front of the heads
   int attention_heads = 1;   // per-location MHA of the fusion (Eq. 9)
   // kAll: nn.MultiheadAttention's q/k/v/out projections; kNone: the attention runs on the
@@ -63,13 +69,14 @@ struct PerceptionProfile {
 // What a weights file must have been made for, as one line: the grid's box and cell and
 // every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
 // proj q conf 0 F 64 h 1.8"; proj 0 / q / 1: none, the query's, all; conf: confidence
-// weights). The PyTorch mirror writes the same line (profile_signature() in
+// weights; a stride-4 stage adds " deep 3 B4 64", so files made before it keep their line). The PyTorch mirror writes the same line (profile_signature() in
 // tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
 // tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
 [[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
 
 // Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
-// stage and its transposed convolution must give back H x W), channel counts the kernels
+// stage and its transposed convolution must give back H x W; divisible by 4 with a stride-4
+// stage), channel counts the kernels
 // take, heads that divide D, capacities within the kernels' limits.
 [[nodiscard]] platform::Expected<void, platform::InitError> validate(const PerceptionProfile& profile);
 
