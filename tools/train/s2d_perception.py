@@ -46,13 +46,13 @@ warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta")
 # metadata names another profile; shapes are checked tensor by tensor).
 _DEFAULT = dict(name="default", x_min=-36.0, x_max=36.0, y_min=-12.0, y_max=12.0, z_min=-3.0, z_max=1.0,
                 cell=0.25, sensor_height=1.8, max_points_per_pillar=32, max_pillars=12000, pillar_channels=32,
-                feature_channels=32, down_channels=64, down_blocks=2, deep_channels=64, deep_blocks=3, head_channels=32, attention_heads=1,
-                attention_projections="query", attention_confidence=False, ffn_channels=64, max_candidates=256,
+                feature_channels=32, down_channels=64, down_blocks=2, deep_channels=64, deep_blocks=3, head_channels=32,
+                attention_heads=1, attention_projections="query", attention_confidence=False, ffn_channels=64, max_candidates=256,
                 max_detections=128, min_score=0.1, nms_iou=0.1)
 PROFILES = {
     "default": _DEFAULT,
-    "paper": dict(_DEFAULT, name="paper", cell=0.125, down_blocks=1, deep_blocks=0, max_pillars=40000, pillar_channels=64, feature_channels=64,
-                  down_channels=128, head_channels=64, attention_projections="all", attention_confidence=True,
+    "paper": dict(_DEFAULT, name="paper", cell=0.125, down_blocks=1, deep_blocks=0, max_pillars=40000, pillar_channels=64,
+                  feature_channels=64, down_channels=128, head_channels=64, attention_projections="all", attention_confidence=True,
                   ffn_channels=128),
 }
 

@@ -4,6 +4,7 @@
     train_perception.py [--stage detector] --train DIR [--train DIR ...] [--val DIR] --out OUT
                         [--profile default] [--epochs N] [--batch B] [--lr LR] [--seed S]
                         [--max-frames N] [--every K] [--agents all|ego] [--resume]
+                        [--init WEIGHTS.safetensors [--down-blocks N] [--deep-blocks N]]
     train_perception.py --stage fusion --init WEIGHTS.safetensors --train DIR [--val DIR] --out OUT
                         [--epochs N] [--every K] [--max-latency-frames L] [--pose-noise-m S]
                         [--pose-noise-deg R] [--fused-decoder] [--resume]

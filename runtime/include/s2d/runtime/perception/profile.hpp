@@ -69,15 +69,16 @@ struct PerceptionProfile {
 // What a weights file must have been made for, as one line: the grid's box and cell and
 // every layer size ("grid -36 36 -12 12 -3 1 0.25 P 32 D 32 B 64 blocks 1 Hc 32 heads 1
 // proj q conf 0 F 64 h 1.8"; proj 0 / q / 1: none, the query's, all; conf: confidence
-// weights; a stride-4 stage adds " deep 3 B4 64", so files made before it keep their line). The PyTorch mirror writes the same line (profile_signature() in
+// weights; a stride-4 stage adds " deep 3 B4 64", so files made before it keep their
+// line). The PyTorch mirror writes the same line (profile_signature() in
 // tools/train/s2d_perception.py) into the metadata key `geometry`, so the two profile
 // tables cannot drift apart unnoticed: equal shapes do not mean equal cells.
 [[nodiscard]] std::string profile_signature(const PerceptionProfile& profile);
 
 // Checks what the kernels and the graph need: a valid grid with even H and W (one stride-2
 // stage and its transposed convolution must give back H x W; divisible by 4 with a stride-4
-// stage), channel counts the kernels
-// take, heads that divide D, capacities within the kernels' limits.
+// stage), channel counts the kernels take, heads that divide D, capacities within the
+// kernels' limits.
 [[nodiscard]] platform::Expected<void, platform::InitError> validate(const PerceptionProfile& profile);
 
 // Shifts a sweep (x, y, z, intensity per point) from a sensor `sensor_height_m` above the
