@@ -143,6 +143,8 @@ TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
   const std::string deeper = "backbone.down" + std::to_string(p.down_blocks + 1) + ".conv.weight";
   const Edit edits[] = {{Edit::kDrop, "backbone.down1.bn.running_var"}, {Edit::kReshape, "decoder.heatmap.weight"},
                         {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, deeper},
+                        // The stride-4 stage's tensors are read like the others'.
+                        {Edit::kDrop, "backbone.mid.bn.running_mean"}, {Edit::kReshape, "backbone.deep_up.conv.weight"},
                         {Edit::kProfile, "paper"},
                         // One tensor of the fused decoder means the file has one: all of it.
                         {Edit::kDrop, "fused_decoder.regression.bias", Decoders::kEgoAndFused}};
