@@ -14,16 +14,14 @@
 #      layer for 4 epochs more, the ego's decoder frozen;
 #   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# Measured from nothing on the 2 cores of the Zen 5 host (2026-12-22, nothing else running):
-# 46 minutes in all, training alone 40.7 (datasets 1.2, detector 22.6 + 6.0 for the grown 3
-# epochs, fusion 6.0, fused decoder 6.1, evaluation 7.6), before the stride-4 stage; its two
-# detector steps took 6.8 and 7.0 minutes (2026-12-24), so about 60 minutes in all and 54 of
-# training (an estimate: the whole recipe has not been run again since); about 61 minutes of training
-# before the mirror's faster forms of that day. On a slower host (AMD EPYC family 23, AVX2
-# only; 2026-12-21, before those forms) a detector epoch took 9.6 minutes with the grown
-# backbone and a fusion epoch 4.9, so the whole recipe took about 3 hours
-# there. Every stage checkpoints every epoch, and running this again continues where it
-# stopped (datasets and stages already written are kept).
+# Measured from nothing on the 2 cores of the Zen 5 host (2026-12-24, with the stride-4
+# stage): 49.5 minutes in all, training alone 44.8 (datasets 1.0, detector 16.9 + 4.5 for
+# the grown 3 epochs + 6.7 + 6.6 for the stride-4 steps, fusion 5.2, fused decoder 5.1,
+# evaluation 3.6). On a slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the
+# mirror's faster training forms) a detector epoch took 9.6 minutes with the grown backbone
+# and a fusion epoch 4.9, so the recipe of that day took about 3 hours there. Every stage
+# checkpoints every epoch, and running this again continues where it stopped (datasets and
+# stages already written are kept).
 #   tools/train/retrain_perception.sh [WORK_DIR]      (default build/train)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
