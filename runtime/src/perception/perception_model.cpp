@@ -86,6 +86,18 @@ Expected<kernels::PackedConv, InitError> conv_bn_relu(WeightReader& w, const std
   return packed;
 }
 
+// One stage of the backbone: as many 3x3 blocks as `blocks` holds (`<prefix>0`, `<prefix>1`,
+// ...), the first of stride 2 from `in` channels, the rest `channels` -> `channels`.
+Expected<void, InitError> load_stage(WeightReader& w, const std::string& prefix, int in, int channels,
+                                     std::span<kernels::PackedConv> blocks, platform::Arena& arena) {
+  for (std::size_t k = 0; k < blocks.size(); ++k) {
+    auto block = conv_bn_relu(w, prefix + std::to_string(k), {k == 0 ? in : channels}, channels, 3, k == 0 ? 2 : 1, arena);
+    if (!block) return unexpected(block.error());
+    blocks[k] = *block;
+  }
+  return {};
+}
+
 // ConvTranspose2d 2x2 stride 2 (no bias) -> BatchNorm2d -> ReLU: `<prefix>.conv.weight`
 // ([in][out][2][2]) and `<prefix>.bn.*`.
 Expected<kernels::PackedConvTranspose, InitError> deconv_bn_relu(WeightReader& w, const std::string& prefix, int in,
@@ -128,12 +140,7 @@ struct PerceptionModel::Layers {
     auto c0 = conv_bn_relu(w, "backbone.conv0", {P}, D, 3, 1, arena);
     if (!c0) return unexpected(c0.error());
     m.conv0_ = *c0;
-    m.down_count_ = 1 + p.down_blocks;
-    for (int k = 0; k < m.down_count_; ++k) {
-      auto d = conv_bn_relu(w, "backbone.down" + std::to_string(k), {k == 0 ? D : B}, B, 3, k == 0 ? 2 : 1, arena);
-      if (!d) return unexpected(d.error());
-      m.down_[k] = *d;
-    }
+    if (auto s = load_stage(w, "backbone.down", D, B, m.down_blocks(), arena); !s) return s;
     if (auto s = load_deep_stage(m, w, arena); !s) return s;
     auto up = deconv_bn_relu(w, "backbone.up", B, D, arena);
     if (!up) return unexpected(up.error());
@@ -151,13 +158,8 @@ struct PerceptionModel::Layers {
   static Expected<void, InitError> load_deep_stage(PerceptionModel& m, WeightReader& w, platform::Arena& arena) {
     const PerceptionProfile& p = m.profile_;
     const int B = p.down_channels, B4 = p.deep_channels;
-    m.deep_count_ = p.deep_blocks;
-    if (m.deep_count_ == 0) return {};
-    for (int k = 0; k < m.deep_count_; ++k) {
-      auto d = conv_bn_relu(w, "backbone.deep" + std::to_string(k), {k == 0 ? B : B4}, B4, 3, k == 0 ? 2 : 1, arena);
-      if (!d) return unexpected(d.error());
-      m.deep_[k] = *d;
-    }
+    if (p.deep_blocks == 0) return {};
+    if (auto s = load_stage(w, "backbone.deep", B, B4, m.deep_blocks(), arena); !s) return s;
     auto up = deconv_bn_relu(w, "backbone.deep_up", B4, B, arena);
     if (!up) return unexpected(up.error());
     m.deep_up_ = *up;
@@ -500,6 +502,15 @@ void PerceptionModel::conv_transpose(const kernels::PackedConvTranspose& plan, C
   }
 }
 
+void PerceptionModel::run_stage(std::span<const kernels::PackedConv> blocks, ConstHwc source, Hwc& out,
+                                Hwc& spare) const noexcept {
+  conv(blocks[0], source, out);
+  for (std::size_t k = 1; k < blocks.size(); ++k) {
+    conv(blocks[k], out, spare);
+    std::swap(out, spare);
+  }
+}
+
 Status PerceptionModel::encode(std::span<const float> xyzi, std::size_t point_count) noexcept {
   if (xyzi.size() < 4 * point_count) return Status(Errc::kInvalidArgument, "perception: fewer floats than 4 per point");
   pillar_stats_ = kernels::group_points(profile_.grid, xyzi, point_count, pillars_);
@@ -516,24 +527,16 @@ Status PerceptionModel::encode(std::span<const float> xyzi, std::size_t point_co
   kernels::scatter_pillars(pillars_, pillar_features_, static_cast<int>(pillar_stats_.pillars), canvas_, scatter_);
 
   conv(conv0_, canvas_, c0_);
-  Hwc in = down_a_, out = down_b_;
-  conv(down_[0], c0_, in);
-  for (int k = 1; k < down_count_; ++k) {
-    conv(down_[k], in, out);
-    std::swap(in, out);
+  Hwc d = down_a_, spare = down_b_;
+  run_stage(down_blocks(), c0_, d, spare);
+  if (profile_.deep_blocks > 0) {
+    Hwc deep = deep_a_, deep_spare = deep_b_;
+    run_stage(deep_blocks(), d, deep, deep_spare);
+    conv_transpose(deep_up_, deep, deep_up_map_);
+    conv(mid_, d, deep_up_map_, spare);  // [d, u4] as two sources, as merge does below
+    std::swap(d, spare);
   }
-  if (deep_count_ > 0) {
-    Hwc deep_in = deep_a_, deep_out = deep_b_;
-    conv(deep_[0], in, deep_in);
-    for (int k = 1; k < deep_count_; ++k) {
-      conv(deep_[k], deep_in, deep_out);
-      std::swap(deep_in, deep_out);
-    }
-    conv_transpose(deep_up_, deep_in, deep_up_map_);
-    conv(mid_, in, deep_up_map_, out);  // [d, u4] as two sources, as merge does below
-    std::swap(in, out);
-  }
-  conv_transpose(up_, in, up_map_);
+  conv_transpose(up_, d, up_map_);
   conv(merge_, c0_, up_map_, features_);  // the concatenation [c0, u] as two sources, never built
   return Status::ok();
 }

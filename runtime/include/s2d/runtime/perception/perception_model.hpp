@@ -127,6 +127,16 @@ class PerceptionModel {
             kernels::Hwc out) const noexcept;
   void conv_transpose(const kernels::PackedConvTranspose& plan, kernels::ConstHwc source,
                       kernels::Hwc out) const noexcept;
+  // A backbone stage's blocks, source -> out, then back and forth between out and spare;
+  // the two are swapped so that `out` holds the result and `spare` is free.
+  void run_stage(std::span<const kernels::PackedConv> blocks, kernels::ConstHwc source, kernels::Hwc& out,
+                 kernels::Hwc& spare) const noexcept;
+  [[nodiscard]] std::span<kernels::PackedConv> down_blocks() noexcept {
+    return std::span(down_).first(static_cast<std::size_t>(1 + profile_.down_blocks));
+  }
+  [[nodiscard]] std::span<kernels::PackedConv> deep_blocks() noexcept {
+    return std::span(deep_).first(static_cast<std::size_t>(profile_.deep_blocks));
+  }
 
   PerceptionProfile profile_;
   const kernels::KernelTable* kernels_ = nullptr;
@@ -136,10 +146,8 @@ class PerceptionModel {
   kernels::PackedConv conv0_, merge_, ffn1_, ffn2_;
   DecoderHeads decoder_, fused_decoder_;
   bool has_fused_decoder_ = false;
-  kernels::PackedConv down_[8];
-  int down_count_ = 0;
-  kernels::PackedConv deep_[8], mid_;  // the stride-4 stage, deep_count_ of them (0: none)
-  int deep_count_ = 0;
+  kernels::PackedConv down_[8];        // the stride-2 stage, 1 + down_blocks of them
+  kernels::PackedConv deep_[8], mid_;  // the stride-4 stage, deep_blocks of them (0: none)
   kernels::PackedConvTranspose up_, deep_up_;
   kernels::PackedAttention attention_;
 
