@@ -103,7 +103,7 @@ void decode_boxes(std::span<const Candidate> candidates, ConstHwc regression, co
     d.length = std::exp(r[3]);
     d.width = std::exp(r[4]);
     d.height = std::exp(r[5]);
-    d.yaw = std::atan2(r[6], r[7]);
+    d.yaw = 0.5F * std::atan2(r[6], r[7]);
     d.score = c.score;
     d.cls = c.cls;
   }

@@ -102,11 +102,12 @@ platform::Expected<void, platform::InitError> render_scan(const std::string& pat
     box.length = d.length;
     box.width = d.width;
     box.height = d.height;
-    // Outlines, so the points inside stay visible; the heading as a line to the front.
+    // Outlines, so the points inside stay visible; the heading as the box's axis from end to
+    // end, because the detector gives the axis and not which end is the front (detection.hpp).
     const auto corners = box.corners();
     canvas->draw_polyline(corners, class_colour(d.cls), 0.08, true);
-    const sim::Vec2 heading[2] = {box.pose.position(), box.pose.to_parent({0.5 * box.length, 0.0})};
-    canvas->draw_polyline(heading, class_colour(d.cls), 0.08);
+    const sim::Vec2 axis[2] = {box.pose.to_parent({-0.5 * box.length, 0.0}), box.pose.to_parent({0.5 * box.length, 0.0})};
+    canvas->draw_polyline(axis, class_colour(d.cls), 0.08);
     char score[16];
     std::snprintf(score, sizeof score, "%.2f", static_cast<double>(d.score));
     canvas->draw_text(canvas->to_pixel({static_cast<double>(d.x + 0.5F * d.length), static_cast<double>(d.y)}), score,

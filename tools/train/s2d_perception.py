@@ -17,8 +17,9 @@ pillar, pillars in order of first appearance, at most max_pillars), so both side
 same pillars.
 
 Regression channels per class c at [8c, 8c + 8): dx, dy (centre offset inside the cell, in
-cells), z (m), log l, log w, log h (m), sin yaw, cos yaw (kernels/include/s2d/kernels/detection.hpp;
-the paper's Eq. 2 says 8 per class without naming them: these are CenterPoint's).
+cells), z (m), log l, log w, log h (m), sin 2yaw, cos 2yaw (kernels/include/s2d/kernels/detection.hpp;
+the paper's Eq. 2 says 8 per class without naming them: these are CenterPoint's, with the
+heading as an axis, twice the yaw; metadata `heading` says so, HEADING_CODE).
 """
 
 import math
@@ -39,6 +40,7 @@ CLASSES = ("vehicle", "bicycle", "pedestrian")
 BOX_CHANNELS = 8
 BN_EPS = 1e-3  # runtime/src/perception/perception_model.cpp kBatchNormEps
 FUSED_DECODER = "fused_decoder"  # the prefix of its tensors; a file without them has none
+HEADING_CODE = "sin 2yaw, cos 2yaw"  # perception_model.hpp kHeadingCode (metadata `heading`)
 # PyTorch 1.13 calls scatter_reduce beta; its "amax" (the pillar max) is what the net needs.
 warnings.filterwarnings("ignore", message=r"scatter_reduce\(\) is in beta")
 
@@ -475,7 +477,7 @@ def state_tensors(model):
 
 def export_safetensors(model, path, metadata=None):
     meta = {"profile": model.profile["name"], "geometry": profile_signature(model.profile),
-            "format": "s2d perception weights v1"}
+            "heading": HEADING_CODE, "format": "s2d perception weights v2"}
     meta.update(metadata or {})
     s2d_safetensors.save(path, state_tensors(model), meta)
 

@@ -22,8 +22,10 @@ Targets and losses (CenterPoint, Yin et al. CVPR 2021, after CenterNet, Zhou et 
            gaussian_radius(l, w in cells, min_overlap 0.1), at least 2 cells;
            loss = the penalty-reduced focal loss (alpha 2, beta 4) over the number of objects;
   boxes:   at each centre cell, the 8 channels of its class (dx, dy, z, log l, log w, log h,
-           sin yaw, cos yaw; detection.hpp); loss = L1 summed over the 8, over the number of
-           objects, weight 0.25 (CenterPoint's).
+           sin 2 yaw, cos 2 yaw; detection.hpp); loss = L1 summed over the 8, over the number
+           of objects, weight 0.25 (CenterPoint's). The doubled angle codes the box's axis:
+           the SIL's boxes look the same from front and back, and (sin yaw, cos yaw) of a
+           crossing car, +-1 either way, was learnt as about (0, 0).
 Fixed seeds (torch, numpy, python); a checkpoint after every epoch (OUT/checkpoint.pt: model,
 optimiser, epoch, losses, RNG states), which --resume continues; at the end OUT holds
 perception_<profile>.safetensors (the runtime's weights; metadata names the profile) and
@@ -123,7 +125,7 @@ def make_targets(profile, boxes, classes):
         heat[cls, r0:r1, c0:c1] = np.maximum(heat[cls, r0:r1, c0:c1], patch)
         heat[cls, row, col] = 1.0
         reg[8 * cls:8 * cls + 8, row, col] = [fx - col - 0.5, fy - row - 0.5, z, math.log(l), math.log(w),
-                                               math.log(h), math.sin(yaw), math.cos(yaw)]
+                                               math.log(h), math.sin(2 * yaw), math.cos(2 * yaw)]
         mask[cls, row, col] = 1.0
     return heat, reg, mask
 
@@ -664,6 +666,10 @@ def train_fusion(args, profile):
     init = os.path.abspath(args.init)
     model = sp.load_safetensors(init, profile)
     _, init_meta = sp.s2d_safetensors.load(init)
+    if init_meta.get("heading") != sp.HEADING_CODE:
+        # Its decoder stays frozen here, so it would go on coding the heading its own way.
+        sys.exit(f"{init}: its decoder regresses the heading as {init_meta.get('heading', 'sin yaw, cos yaw')!r}, "
+                 f"not {sp.HEADING_CODE!r}: train it with --stage detector --init first")
     detector = detector_stage_of(init, init_meta)
     # A fusion export as --init: its fusion layer is trained on, and the card says so.
     earlier = json.loads(init_meta["fusion"]) if "fusion" in init_meta else None

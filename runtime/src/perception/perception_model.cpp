@@ -357,6 +357,7 @@ Expected<void, InitError> write_random_weights(const PerceptionProfile& profile,
   return write_safetensors(path, tensors,
                            {{"profile", std::string(profile.name)},
                             {"geometry", profile_signature(profile)},
+                            {kHeadingKey, kHeadingCode},
                             {"note", "untrained: random weights (write_random_weights), for timing and tests only"},
                             {"seed", std::to_string(seed)}});
 }
@@ -398,6 +399,13 @@ Expected<PerceptionModel, InitError> PerceptionModel::create(const PerceptionPro
     return unexpected(InitError{weights.path() + ": metadata 'geometry' is '" +
                                 (geometry == meta.end() ? std::string("(none)") : geometry->second) +
                                 "', profile '" + std::string(profile.name) + "' is '" + profile_signature(profile) + "'"});
+  }
+  const auto heading = meta.find(kHeadingKey);
+  if (heading == meta.end() || heading->second != kHeadingCode) {
+    return unexpected(InitError{weights.path() + ": metadata '" + kHeadingKey + "' is '" +
+                                (heading == meta.end() ? std::string("(none)") : heading->second) + "', not '" +
+                                kHeadingCode + "' (a file without it regresses the yaw itself: retrain it with "
+                                "tools/train/train_perception.py --init FILE)"});
   }
   // Any tensor of the fused decoder means the file has one, and then all of it must be there.
   const std::string fused_prefix = std::string(kFusedDecoder) + ".";

@@ -177,7 +177,7 @@ TEST(DecodeBoxes, HandMadeRegressionMap) {
   // Class 1 at row 1, column 2.
   const float r1[8] = {0.25F, -0.5F, 1.5F, std::log(4.0F), std::log(2.0F), std::log(1.5F), 1.0F, 0.0F};
   for (int k = 0; k < 8; ++k) at(1, 2, 8 + k) = r1[k];
-  // Class 0 at row 0, column 0: yaw -3 pi / 4 from an unnormalised (sin, cos).
+  // Class 0 at row 0, column 0: 2 yaw = -3 pi / 4 from an unnormalised (sin, cos).
   const float r0[8] = {0.0F, 0.0F, -0.2F, 0.0F, 0.0F, 0.0F, -2.0F, -2.0F};
   for (int k = 0; k < 8; ++k) at(0, 0, k) = r0[k];
 
@@ -191,13 +191,13 @@ TEST(DecodeBoxes, HandMadeRegressionMap) {
   EXPECT_FLOAT_EQ(out[0].length, 4.0F);
   EXPECT_FLOAT_EQ(out[0].width, 2.0F);
   EXPECT_FLOAT_EQ(out[0].height, 1.5F);
-  EXPECT_FLOAT_EQ(out[0].yaw, kPi / 2);
+  EXPECT_FLOAT_EQ(out[0].yaw, kPi / 4);  // 2 yaw = pi / 2
   EXPECT_FLOAT_EQ(out[0].score, 0.9F);
   EXPECT_EQ(out[0].cls, 1);
   EXPECT_FLOAT_EQ(out[1].x, -10.0F + 0.5F * 0.5F);
   EXPECT_FLOAT_EQ(out[1].y, 5.0F + 0.5F * 0.5F);
   EXPECT_FLOAT_EQ(out[1].length, 1.0F);
-  EXPECT_FLOAT_EQ(out[1].yaw, -3 * kPi / 4);
+  EXPECT_FLOAT_EQ(out[1].yaw, -3 * kPi / 8);
   EXPECT_EQ(out[1].cls, 0);
   EXPECT_EQ(out[2].x, -99.0F);  // beyond the output given: untouched
 

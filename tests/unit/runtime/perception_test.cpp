@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <random>
 #include <string>
 #include <vector>
@@ -49,7 +50,8 @@ struct Edit {
     kReshape,  // one more element along its first axis
     kPoison,   // a NaN in it
     kExtra,    // a tensor the graph does not read
-    kProfile,  // metadata profile name
+    kProfile,    // metadata profile name
+    kNoHeading,  // no metadata `heading`: a file that regresses the yaw itself
   };
   Kind kind = kNone;
   std::string name;
@@ -80,7 +82,9 @@ std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {
   }
   const std::string name = edit.kind == Edit::kProfile ? edit.name : std::string(profile.name);
   if (edit.kind == Edit::kExtra) tensors.push_back({edit.name, DType::kF32, {1}, tensors.back().data.first(4)});
-  auto written = write_safetensors(path, tensors, {{"profile", name}, {"geometry", profile_signature(profile)}});
+  std::map<std::string, std::string> metadata = {{"profile", name}, {"geometry", profile_signature(profile)}};
+  if (edit.kind != Edit::kNoHeading) metadata[kHeadingKey] = kHeadingCode;
+  auto written = write_safetensors(path, tensors, metadata);
   EXPECT_TRUE(written.has_value()) << written.error().message;
   return path;
 }
@@ -145,7 +149,7 @@ TEST(PerceptionModel, MissingMisShapedAndForeignWeightsAreNamedErrors) {
                         {Edit::kPoison, "fusion.ffn1.weight"}, {Edit::kExtra, deeper},
                         // The stride-4 stage's tensors are read like the others'.
                         {Edit::kDrop, "backbone.mid.bn.running_mean"}, {Edit::kReshape, "backbone.deep_up.conv.weight"},
-                        {Edit::kProfile, "paper"},
+                        {Edit::kProfile, "paper"}, {Edit::kNoHeading, kHeadingKey},
                         // One tensor of the fused decoder means the file has one: all of it.
                         {Edit::kDrop, "fused_decoder.regression.bias", Decoders::kEgoAndFused}};
   for (const Edit& edit : edits) {

@@ -4,8 +4,11 @@
 //
 // Regression map: 8 channels per class c at [8c, 8c + 8): dx, dy (offset of the centre
 // inside the cell, in cells), z (metres), log length, log width, log height (metres), sin
-// yaw, cos yaw. The centre is x = x_min + (col + 0.5 + dx) * cell, y = y_min + (row + 0.5 +
-// dy) * cell; yaw = atan2(sin, cos). Columns run along x, rows along y (as pillars.hpp).
+// 2 yaw, cos 2 yaw. The centre is x = x_min + (col + 0.5 + dx) * cell, y = y_min + (row +
+// 0.5 + dy) * cell; yaw = atan2(sin, cos) / 2, in (-pi/2, pi/2]: the box's axis, not which
+// end is its front. The SIL's road users are symmetric boxes, so one sweep cannot tell
+// front from back, and regressing (sin yaw, cos yaw) averaged the two answers of a crossing
+// car to about (0, 0) (docs/architecture.md, "Heading as an axis").
 
 #include <cstdint>
 #include <span>

@@ -166,8 +166,9 @@ class DetectionEvaluator {
 //   frame <index> <role> <class> <x> <y> <z> <length> <width> <height> <yaw> <score>
 // role is det, gt or ignored; class is vehicle, bicycle or pedestrian (any other class as
 // its decimal number); x, y, z, length, width, height in metres, yaw in radians, all in the
-// evaluation's BEV frame; score as stored (ground truth: whatever the caller left there,
-// normally 0). Lines starting with '#' are comments; a file starts with
+// evaluation's BEV frame (a detection's yaw is its axis, in (-pi/2, pi/2]: detection.hpp;
+// ground truth keeps its heading); score as stored (ground truth: whatever the caller left
+// there, normally 0). Lines starting with '#' are comments; a file starts with
 // kDetectionLinesHeader. Within a frame: detections, then ground truth, then ignored, each in
 // the order given.
 inline constexpr std::string_view kDetectionLinesHeader =

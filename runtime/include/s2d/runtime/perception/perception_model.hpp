@@ -50,6 +50,13 @@ namespace s2d::runtime::perception {
 enum class Decoders { kEgoOnly, kEgoAndFused };
 inline constexpr const char* kFusedDecoder = "fused_decoder";  // the prefix of its tensors
 
+// How a file's regression codes the heading (kernels/detection.hpp): the sine and cosine of
+// twice the yaw, metadata key `heading`. Files without it regress the yaw itself (made
+// before 2026-12-24); decoded as twice the yaw their boxes would turn by half their angle,
+// so create() refuses them.
+inline constexpr const char* kHeadingKey = "heading";
+inline constexpr const char* kHeadingCode = "sin 2yaw, cos 2yaw";
+
 // The tensors a weights file for `profile` must hold: PyTorch's names and shapes (the
 // mirror's state_dict without num_batches_tracked). Tools and tests use it to write
 // random weights; create() reads exactly these, with the fused decoder's where the file

@@ -20,7 +20,7 @@
 namespace s2d::runtime::perception {
 
 inline constexpr int kClasses = 3;       // vehicle, bicycle, pedestrian (the paper's C = 3)
-inline constexpr int kBoxChannels = 8;   // per class: dx, dy, z, log l, log w, log h, sin, cos
+inline constexpr int kBoxChannels = 8;   // per class: dx, dy, z, log l, log w, log h, sin 2yaw, cos 2yaw
 
 struct PerceptionProfile {
   std::string_view name;
