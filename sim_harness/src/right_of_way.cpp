@@ -119,7 +119,7 @@ void RightOfWayArbiter::decide(std::span<const Participant> ps, std::span<RightO
       }
     }
     // Creep: after waiting a while, edge up from the stop line to the lane end.
-    if (decision.yield && !decision.committed && p.waiting_s > params_.creep_after_s) {
+    if (decision.yield && !decision.committed && p.waiting_s > params_.creep_after_s && !p.zebra_busy) {
       const double creep_to = std::min(first_zone - params_.zone_margin, p.to_entry - 0.5);
       decision.stop_distance = std::max(decision.stop_distance, creep_to);
     }

@@ -19,6 +19,8 @@ constexpr double kSourceClearance = 12.0; // a traffic source emits only with no
 constexpr double kPathReserve = 60.0;     // lane followers keep this much path beyond their look-ahead
 constexpr double kHeldSpeed = 1.0;        // m/s: at most creeping, for the gridlock test
 constexpr double kHeldGap = 4.0;          // m: a body this close ahead holds a creeping road user
+// A walker on a zebra has passed a lane once this far beyond its side: a car there may edge up.
+constexpr double kZebraLaneMargin = 1.0;  // m
 
 std::size_t idx(int i) noexcept { return static_cast<std::size_t>(i); }
 Vec2 heading_vector(double yaw) noexcept { return {std::cos(yaw), std::sin(yaw)}; }
@@ -61,6 +63,38 @@ NextConnector next_connector(const RoadNetwork& net, std::span<const int> lanes,
   return {};
 }
 
+// Where a zebra runs: from a towards b, `length` long.
+struct ZebraAxis {
+  Vec2 origin, u;
+  double length = 0.0;
+  [[nodiscard]] double along(Vec2 p) const noexcept { return dot(p - origin, u); }
+  [[nodiscard]] double across(Vec2 p) const noexcept { return dot(p - origin, Vec2{-u.y, u.x}); }
+};
+
+ZebraAxis axis_of(const Crossing& c) noexcept {
+  const double len = norm(c.b - c.a);
+  return {c.a, len > 0.0 ? (1.0 / len) * (c.b - c.a) : Vec2{1.0, 0.0}, len};
+}
+
+}  // namespace
+
+// By lane id: the zebra that a connector's road users cross just before it (the one of its
+// intersection on its approach's road), and where along that zebra the approach lane meets
+// it; crossing -1 for other lanes and for arms without a zebra.
+std::vector<World::ZebraBeforeConnector> World::zebras_before_connectors(const RoadNetwork& net) {
+  std::vector<ZebraBeforeConnector> out(net.lanes().size());
+  for (const Lane& l : net.lanes()) {
+    if (!l.is_connector() || l.predecessors.empty()) continue;
+    const Lane& approach = net.lane(l.predecessors.front());
+    for (const Crossing& c : net.crossings()) {
+      if (c.intersection != l.intersection || c.road != approach.road) continue;
+      out[idx(l.id)] = {c.id, axis_of(c).along(approach.points.back()), 0.5 * approach.width};
+    }
+  }
+  return out;
+}
+
+namespace {
 }  // namespace
 
 std::string_view to_string(AgentRole role) noexcept {
@@ -265,7 +299,8 @@ World::World(std::shared_ptr<const Town> town, const WorldConfig& config, std::u
       root_(seed),
       arbiter_(town_->network, config.traffic.right_of_way),
       footways_(std::make_unique<Footways>(town_->network)),
-      obstacles_(town_->obstacles) {}
+      obstacles_(town_->obstacles),
+      zebra_before_connector_(zebras_before_connectors(town_->network)) {}
 
 World::World(World&&) noexcept = default;
 World& World::operator=(World&&) noexcept = default;
@@ -557,6 +592,7 @@ void World::decide_right_of_way() {
   participants_.clear();
   participant_of_actor_.assign(actors_.size(), -1);
   participant_of_agent_.assign(agents_.size(), -1);
+  collect_zebra_walkers();
   const auto enlist = [&](Mover& m, std::uint32_t id, NextConnector nc, double speed, double length) {
     if (nc.connector < 0 || nc.to_entry > horizon) return -1;
     if (m.connector != nc.connector) {
@@ -564,7 +600,8 @@ void World::decide_right_of_way() {
       m.arrival_s = time_s_ + std::max(nc.to_entry, 0.0) / std::max(speed, 3.0);
       m.waiting_s = 0.0;
     }
-    participants_.push_back({id, nc.connector, nc.to_entry, speed, length, m.arrival_s, m.waiting_s});
+    participants_.push_back({id, nc.connector, nc.to_entry, speed, length, m.arrival_s, m.waiting_s,
+                             walker_yet_to_pass(zebra_before_connector_[idx(nc.connector)])});
     return static_cast<int>(participants_.size()) - 1;
   };
   for (std::size_t i = 0; i < actors_.size(); ++i) {
@@ -750,6 +787,43 @@ void World::update_lane_follower(std::size_t i, double dt) {
 }
 
 // ---- pedestrians -------------------------------------------------------------------------
+
+void World::collect_zebra_walkers() {
+  const auto& crossings = network().crossings();
+  zebra_walkers_.clear();
+  for (const Actor& a : actors_) {
+    if (!a.active) continue;
+    if (a.behaviour == Behaviour::kWalker) {
+      // Walkers waiting at the kerb are left out: a car edging onto the zebra holds them
+      // there (zebra_clear), and counting them kept cars at dense 4-ways from ever edging up.
+      if (a.walk.mode != WalkerState::Mode::kCrossing) continue;
+      const ZebraAxis z = axis_of(crossings[idx(a.walk.crossing)]);
+      zebra_walkers_.push_back({a.walk.crossing, z.along(a.box.pose.position()), dot(a.velocity, z.u)});
+      continue;
+    }
+    if (a.behaviour != Behaviour::kScriptedWalker) continue;
+    // Scripted walkers follow their own paths, over a zebra or not: on it is where they are.
+    for (const Crossing& c : crossings) {
+      const ZebraAxis z = axis_of(c);
+      const double along = z.along(a.box.pose.position());
+      if (along > 0.0 && along < z.length && std::abs(z.across(a.box.pose.position())) < 0.5 * c.width + 0.5) {
+        zebra_walkers_.push_back({c.id, along, dot(a.velocity, z.u)});
+      }
+    }
+  }
+}
+
+bool World::walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept {
+  if (zebra.crossing < 0) return false;
+  const double reach = zebra.lane_half_width + kZebraLaneMargin;
+  for (const ZebraWalker& w : zebra_walkers_) {
+    if (w.crossing != zebra.crossing) continue;
+    const bool past = (w.speed_along > 0.0 && w.along > zebra.lane_along + reach) ||
+                      (w.speed_along < 0.0 && w.along < zebra.lane_along - reach);
+    if (!past) return true;
+  }
+  return false;
+}
 
 bool World::zebra_clear(int crossing) const {
   const Crossing& c = network().crossings()[idx(crossing)];

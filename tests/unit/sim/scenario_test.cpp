@@ -307,21 +307,45 @@ TEST(Suite, ARunIsDeterministicAndReportsItsScores) {
 }
 
 TEST(Suite, AGridlockOfBackgroundTrafficIsClearedAndTheEgoGoesOn) {
-  // Route 13 of the suite (seed 1): three vehicles turning and crossing in an arterial 4-way
-  // stand nose to side in a ring, the ego queued behind them; without the safety net the
-  // ego is blocked for good.
-  const RouteSpec spec = route_suite(*sil_town(), 1, 14).back();
+  // Dense 4-ways of the suites of seeds 5 and 6 (route index, seed): with the safety net off,
+  // background road users stand in rings that hold the ego up for good in some of them.
+  // Which ones changes whenever a traffic rule changes (it was route 13 of seed 1 until cars
+  // stopped edging onto zebras that walkers are on), so every candidate is run, and each
+  // one that gridlocks without the net must complete with it.
+  const std::pair<int, std::uint64_t> candidates[] = {{8, 5}, {23, 5}, {3, 6}, {18, 6}, {28, 6}};
+  int gridlocked = 0;
+  for (const auto& [route, seed] : candidates) {
+    const RouteSpec spec = route_suite(*sil_town(), seed, route + 1).back();
+    RunOptions o;
+    o.world.sensing.enabled = false;
+    o.world.traffic.gridlock_clear_s = 0.0;
+    auto stuck = run_route(sil_town(), spec, o);
+    ASSERT_TRUE(stuck.has_value());
+    EXPECT_EQ(stuck->gridlocks_cleared, 0u);
+    if (stuck->result.end != RouteEnd::kAgentBlocked) continue;
+    ++gridlocked;
+    o.world.traffic.gridlock_clear_s = TrafficParams{}.gridlock_clear_s;
+    auto cleared = run_route(sil_town(), spec, o);
+    ASSERT_TRUE(cleared.has_value());
+    EXPECT_EQ(cleared->result.end, RouteEnd::kCompleted) << spec.name << " of seed " << seed;
+    EXPECT_GE(cleared->gridlocks_cleared, 1u) << spec.name << " of seed " << seed;
+    EXPECT_EQ(cleared->result.infractions.collisions_pedestrian + cleared->result.infractions.collisions_vehicle, 0u);
+  }
+  std::printf("[ gridlock ] %d of %zu candidates gridlock without the safety net\n", gridlocked, std::size(candidates));
+  EXPECT_GE(gridlocked, 1) << "no candidate gridlocks without the safety net: the test would check nothing";
+}
+
+TEST(Suite, AYieldingEgoDoesNotEdgeOntoAZebraThatSomeoneWalksOn) {
+  // Route 9 of the suite of seed 2 (high_speed_road): the ego, yielding at a 4-way of the
+  // arterial, edged up over the zebra of its lane end while a walker crossed it, and the
+  // walker walked into its standing front (a pedestrian collision, DS 50, until 2026-12-24).
+  const RouteSpec spec = route_suite(*sil_town(), 2, 10).back();
   RunOptions o;
   o.world.sensing.enabled = false;
-  auto cleared = run_route(sil_town(), spec, o);
-  o.world.traffic.gridlock_clear_s = 0.0;
-  auto stuck = run_route(sil_town(), spec, o);
-  ASSERT_TRUE(cleared.has_value() && stuck.has_value());
-  EXPECT_EQ(stuck->result.end, RouteEnd::kAgentBlocked);
-  EXPECT_EQ(stuck->gridlocks_cleared, 0u);
-  EXPECT_EQ(cleared->result.end, RouteEnd::kCompleted);
-  EXPECT_GE(cleared->gridlocks_cleared, 1u);
-  EXPECT_EQ(cleared->result.infractions.collisions_pedestrian + cleared->result.infractions.collisions_vehicle, 0u);
+  auto run = run_route(sil_town(), spec, o);
+  ASSERT_TRUE(run.has_value());
+  EXPECT_EQ(run->result.end, RouteEnd::kCompleted);
+  EXPECT_EQ(run->result.infractions.collisions_pedestrian, 0u);
 }
 
 TEST(DatasetRecorder, EgoFirstNoEgoBoxAndVisibilityFollowsTheBoxes) {

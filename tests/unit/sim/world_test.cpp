@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 #include <numbers>
+#include <vector>
 
 namespace s2d::sim {
 namespace {
@@ -127,6 +128,40 @@ TEST(World, IdmFollowingInADenseLaneHasNoRearEndCollisions) {
   for (const Actor& a : w.actors()) moving += a.cls == ActorClass::kVehicle && a.speed > 2.0 ? 1 : 0;
   EXPECT_GE(moving, 5);
   (void)slowest_at_20;
+}
+
+TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {
+  const RoadNetwork& net = default_town()->network;
+  const RightOfWayParams params;
+  RightOfWayArbiter arbiter(net, params);
+  // Any connector with a conflicting one: p waits at its stop line, q has come first and is
+  // about to enter its own, too close for p to accept the gap.
+  int mine = -1, theirs = -1;
+  for (const Lane& l : net.lanes())
+    if (l.is_connector() && !l.conflicts.empty() && mine < 0) {
+      mine = l.id;
+      theirs = l.conflicts.front();
+    }
+  ASSERT_GE(mine, 0);
+  const double at_stop_line = params.stop_line_setback + 0.1;
+  Participant p{1, mine, at_stop_line, 0.0, 4.5, 10.0, params.creep_after_s + 1.0, false};
+  const Participant q{2, theirs, 1.0, 6.0, 4.5, 0.0, 0.0, false};
+  std::vector<RightOfWay> out(2);
+
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  ASSERT_TRUE(out[0].yield);
+  const double creep = out[0].stop_distance;
+  EXPECT_GT(creep, at_stop_line - params.stop_line_setback + 1.0) << "free zebra: it edges up past the stop line";
+
+  p.zebra_busy = true;
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  ASSERT_TRUE(out[0].yield);
+  EXPECT_NEAR(out[0].stop_distance, at_stop_line - params.stop_line_setback, 1e-9) << "someone on the zebra: it stays";
+
+  p.zebra_busy = false;
+  p.waiting_s = 0.5 * params.creep_after_s;
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  EXPECT_NEAR(out[0].stop_distance, at_stop_line - params.stop_line_setback, 1e-9) << "not waited long enough yet";
 }
 
 TEST(World, IntersectionsFlowWithoutDeadlockOverALongRun) {

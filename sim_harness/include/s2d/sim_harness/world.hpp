@@ -312,6 +312,22 @@ class World {
   void consider_overtaking(Actor& a, const Obstruction& leader);
   // walkers
   [[nodiscard]] bool zebra_clear(int crossing) const;
+  // The zebra before a connector, and where its approach lane meets it (along the zebra).
+  struct ZebraBeforeConnector {
+    int crossing = -1;
+    double lane_along = 0.0;
+    double lane_half_width = 0.0;
+  };
+  struct ZebraWalker {
+    int crossing = -1;
+    double along = 0.0;        // its position along the zebra, from Crossing::a
+    double speed_along = 0.0;  // towards b when positive
+  };
+  [[nodiscard]] static std::vector<ZebraBeforeConnector> zebras_before_connectors(const RoadNetwork& net);
+  void collect_zebra_walkers();  // zebra_walkers_: the pedestrians crossing on zebras now
+  // Whether someone on the zebra is in, or still walking towards, the approach lane's part of
+  // it: a car edging up over the zebra there would stand in their way (right_of_way.hpp rule 4).
+  [[nodiscard]] bool walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept;
   void place_walker(Actor& a) const;
   void walker_to_sidewalk(Actor& a, Vec2 p);
 
@@ -340,6 +356,8 @@ class World {
 
   std::vector<ObjectState> objects_;
   std::vector<CorridorBody> bodies_;
+  std::vector<ZebraBeforeConnector> zebra_before_connector_;  // by lane id
+  std::vector<ZebraWalker> zebra_walkers_;
   std::vector<Participant> participants_;
   std::vector<RightOfWay> decisions_;
   std::vector<int> participant_of_actor_;  // index into participants_, or -1
