@@ -68,7 +68,7 @@ struct ZebraAxis {
   Vec2 origin, u;
   double length = 0.0;
   [[nodiscard]] double along(Vec2 p) const noexcept { return dot(p - origin, u); }
-  [[nodiscard]] double across(Vec2 p) const noexcept { return dot(p - origin, Vec2{-u.y, u.x}); }
+  [[nodiscard]] double across(Vec2 p) const noexcept { return dot(p - origin, left_of(u)); }
 };
 
 ZebraAxis axis_of(const Crossing& c) noexcept {
@@ -93,9 +93,6 @@ std::vector<World::ZebraBeforeConnector> World::zebras_before_connectors(const R
   }
   return out;
 }
-
-namespace {
-}  // namespace
 
 std::string_view to_string(AgentRole role) noexcept {
   switch (role) {
@@ -827,14 +824,13 @@ bool World::walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept
 
 bool World::zebra_clear(int crossing) const {
   const Crossing& c = network().crossings()[idx(crossing)];
-  const Vec2 ab = c.b - c.a;
-  const double len = norm(ab);
+  const ZebraAxis z = axis_of(c);
+  const double len = z.length;
   if (len <= 0.0) return true;
-  const Vec2 u = (1.0 / len) * ab, n = left_of(u);
+  const Vec2 u = z.u, n = left_of(u);
   for (const CorridorBody& b : bodies_) {
     if (b.cls == ActorClass::kPedestrian) continue;
-    const Vec2 rel = b.box.pose.position() - c.a;
-    const double x = dot(rel, u), y = dot(rel, n);
+    const double x = z.along(b.box.pose.position()), y = z.across(b.box.pose.position());
     const double reach = 0.5 * c.width + 0.5 * b.box.length;
     if (x > -1.0 && x < len + 1.0 && std::abs(y) < reach) return false;  // on the zebra or at its edge
     const Vec2 h = heading_vector(b.box.pose.yaw);
