@@ -20,8 +20,9 @@
 //  4. A yielding road user stops at the stop line (ahead of the zebra at the lane end); after
 //     `creep_after_s` of waiting it creeps up to the lane end (over the zebra, not into the
 //     intersection, so creeping never makes it committed), as drivers edge forward to see,
-//     but not while someone walks on that zebra: walkers on a zebra keep to their line, and
-//     a car edging onto it stood in their way (seed 2's route_09).
+//     but not while a walker on that zebra is in, or walking towards, its lane's part of it:
+//     walkers on a zebra keep to their line, and a car edging onto it stood in their way
+//     (seed 2's route_09).
 //  5. Inside the intersection (committed), yielding to another committed road user is given up
 //     after `deadlock_patience_s` standing still while that one stands still too: committed road
 //     users can hold each other up in a cycle (A waits for B by this rule, B for C, C is stopped
@@ -76,7 +77,7 @@ struct Participant {
   double length = 4.5;
   double arrival_s = 0.0;   // first-come stamp
   double waiting_s = 0.0;   // time held so far at this connector
-  bool zebra_busy = false;  // a pedestrian crossing on the zebra just before the connector
+  bool zebra_busy = false;  // a walker in, or walking towards, its lane's part of the zebra before the connector
 };
 
 struct RightOfWay {
