@@ -13,9 +13,9 @@ import tempfile
 
 here = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, here)
+sys.path.insert(0, os.path.join(here, "..", "python"))
 import check_targets as ct  # noqa: E402
-
-failures = []
+from self_check import check, report  # noqa: E402
 
 
 def record(name, shape, peer, field, value):
@@ -45,12 +45,6 @@ def run(records):
     return p.returncode, p.stdout
 
 
-def check(name, ok, detail=""):
-    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
-    if not ok:
-        failures.append(name)
-
-
 rc, out = run(passing())
 check("every target met passes", rc == 0 and f"{len(ct.TARGETS)} of {len(ct.TARGETS)} targets hold" in out, out)
 
@@ -68,4 +62,4 @@ check("a run without peers fails as missing", rc == 1 and "MISSING" in out, out)
 rc, _ = run({"not": "a list"})
 check("a file that is not a list of records is refused", rc == 2)
 
-sys.exit(1 if failures else 0)
+sys.exit(report())

@@ -20,14 +20,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import s2d_perception as sp  # noqa: E402
-
-failures = []
-
-
-def check(name, ok, detail=""):
-    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
-    if not ok:
-        failures.append(name)
+from self_check import check, report  # noqa: E402
 
 
 def padded_reference(net, feats, pillars):
@@ -136,10 +129,8 @@ def main():
     check("the training step moved the running statistics",
           not torch.allclose(flat.bn.running_var, torch.ones_like(flat.bn.running_var)))
     check_convolution_forms(g)
-    if failures:
-        print(f"{len(failures)} check(s) failed")
-        sys.exit(1)
+    return report()
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

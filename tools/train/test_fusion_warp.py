@@ -15,18 +15,11 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import s2d_perception as sp  # noqa: E402
+from self_check import check, report  # noqa: E402
 
 DEFAULT = sp.PROFILES["default"]
 # A square 8 x 8 grid of 0.5 m cells centred on the sensor (for the 90-degree rotation).
 SQUARE = dict(DEFAULT, name="square", x_min=-2.0, x_max=2.0, y_min=-2.0, y_max=2.0, cell=0.5)
-
-failures = []
-
-
-def check(name, ok, detail=""):
-    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
-    if not ok:
-        failures.append(name)
 
 
 def close(a, b, atol=1e-5):
@@ -127,8 +120,7 @@ def main():
     w = sp.warp_to_ego(maps, mats)
     check("batched matrices", close(w[0], maps[0]) and close(w[1], torch.zeros_like(maps[1])))
 
-    print(f"{len(failures)} failure(s)" if failures else "all warp checks passed")
-    return 1 if failures else 0
+    return report()
 
 
 if __name__ == "__main__":

@@ -14,15 +14,9 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import s2d_perception as sp  # noqa: E402
+from self_check import check, report  # noqa: E402
 
 DEFAULT = sp.PROFILES["default"]
-failures = []
-
-
-def check(name, ok, detail=""):
-    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
-    if not ok:
-        failures.append(name)
 
 
 def refuses(fn):
@@ -86,11 +80,7 @@ def main():
         shrink = refuses(lambda: sp.grow_from_safetensors(path, shallower))
         check("a file deeper than the profile is refused", shrink is not None and "no backbone to grow" in shrink,
               str(shrink))
-    if failures:
-        print(f"{len(failures)} check(s) failed: {', '.join(failures)}")
-        return 1
-    print("all checks passed")
-    return 0
+    return report()
 
 
 if __name__ == "__main__":

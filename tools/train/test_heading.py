@@ -19,15 +19,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import s2d_perception as sp  # noqa: E402
 import train_perception as tp  # noqa: E402
+from self_check import check, report  # noqa: E402
 
 DEFAULT = sp.PROFILES["default"]
-failures = []
-
-
-def check(name, ok, detail=""):
-    print(f"{'ok  ' if ok else 'FAIL'} {name}{'' if ok else ': ' + detail}")
-    if not ok:
-        failures.append(name)
 
 
 def box_targets(yaw):
@@ -68,11 +62,7 @@ def main():
         check("the fusion stage refuses an init that codes the yaw itself",
               run.returncode != 0 and "heading" in run.stderr and "--stage detector" in run.stderr,
               f"exit {run.returncode}: {run.stderr[-300:]}")
-    if failures:
-        print(f"{len(failures)} check(s) failed")
-        return 1
-    print("all checks passed")
-    return 0
+    return report()
 
 
 if __name__ == "__main__":
