@@ -313,19 +313,21 @@ TEST(Suite, AGridlockOfBackgroundTrafficIsClearedAndTheEgoGoesOn) {
   // stopped edging onto zebras that walkers are on), so every candidate is run, and each
   // one that gridlocks without the net must complete with it.
   const std::pair<int, std::uint64_t> candidates[] = {{8, 5}, {23, 5}, {3, 6}, {18, 6}, {28, 6}};
+  const auto options = [](bool safety_net) {
+    RunOptions o;
+    o.world.sensing.enabled = false;
+    if (!safety_net) o.world.traffic.gridlock_clear_s = 0.0;
+    return o;
+  };
   int gridlocked = 0;
   for (const auto& [route, seed] : candidates) {
     const RouteSpec spec = route_suite(*sil_town(), seed, route + 1).back();
-    RunOptions o;
-    o.world.sensing.enabled = false;
-    o.world.traffic.gridlock_clear_s = 0.0;
-    auto stuck = run_route(sil_town(), spec, o);
+    auto stuck = run_route(sil_town(), spec, options(false));
     ASSERT_TRUE(stuck.has_value());
     EXPECT_EQ(stuck->gridlocks_cleared, 0u);
     if (stuck->result.end != RouteEnd::kAgentBlocked) continue;
     ++gridlocked;
-    o.world.traffic.gridlock_clear_s = TrafficParams{}.gridlock_clear_s;
-    auto cleared = run_route(sil_town(), spec, o);
+    auto cleared = run_route(sil_town(), spec, options(true));
     ASSERT_TRUE(cleared.has_value());
     EXPECT_EQ(cleared->result.end, RouteEnd::kCompleted) << spec.name << " of seed " << seed;
     EXPECT_GE(cleared->gridlocks_cleared, 1u) << spec.name << " of seed " << seed;
