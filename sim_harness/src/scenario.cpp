@@ -176,7 +176,8 @@ Route forward_route(const RoadNetwork& net, int lane, double station, double len
 }
 
 VehicleParams van_params() {
-  // A Sprinter-class panel van (the moving occluders of bicycle_overtaking and pedestrian_crossing).
+  // A Sprinter-class panel van (the moving occluders of bicycle_overtaking, pedestrian_crossing and
+  // high_speed_road).
   VehicleParams p;
   p.wheelbase_m = 3.66;
   p.length_m = 6.6;
@@ -312,8 +313,13 @@ class Builder {
     return out;
   }
 
-  // A supporter `ahead` metres in front of the ego on its route, driving it and beyond.
-  int add_leader(double ahead, const VehicleParams& params = {}) {
+  // A route that starts `ahead` metres along the ego's (or just beyond the intersection that
+  // falls in) and drives the rest of it and 250 m beyond; no lanes if it cannot start there.
+  struct AheadOnRoute {
+    Route route;
+    double along = 0.0;  // where it starts, in metres along the ego's route
+  };
+  AheadOnRoute route_from_ahead(double ahead, double half_length, const char* stream) {
     const RouteTrack t = make_route_track(net_, sc_.route);
     const double s = std::min(ahead, 0.5 * t.route.length);
     std::size_t k = 0;
@@ -322,13 +328,38 @@ class Builder {
     // Not inside an intersection: just beyond it instead.
     while (net_.lane(sc_.route.lanes[k]).is_connector() && k + 1 < sc_.route.lanes.size()) {
       ++k;
-      station = 0.5 * params.length_m + 1.0;
+      station = half_length + 1.0;
     }
     const std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
-    if (net_.lane(lanes.front()).is_connector()) return -1;
-    Rng r = rng_.stream("leader");
-    const Route route = forward_route(net_, lanes.front(), station, sc_.route.length - s + 250.0, r, false, lanes);
-    return add_supporter(route, 0.0, params);
+    if (net_.lane(lanes.front()).is_connector()) return {};
+    Rng r = rng_.stream(stream);
+    const double along = t.lane_start[k] + station;
+    return {forward_route(net_, lanes.front(), station, sc_.route.length - along + 250.0, r, false, lanes), along};
+  }
+
+  // A supporter `ahead` metres in front of the ego on its route, driving it and beyond;
+  // returns where it starts along the route (< 0: not placed).
+  double add_leader(double ahead, const VehicleParams& params = {}) {
+    const AheadOnRoute at = route_from_ahead(ahead, 0.5 * params.length_m, "leader");
+    return add_supporter(at.route, 0.0, params) >= 0 ? at.along : -1.0;
+  }
+
+  // A car of the event `ahead` metres in front of the ego, driving its route: hidden behind
+  // whatever supporter is between them (the see-through case of V2X).
+  void add_event_car(double ahead) {
+    constexpr double kHalfCar = 2.4;
+    const Route route = route_from_ahead(ahead, kHalfCar, "event_car").route;
+    if (route.lanes.empty()) return;
+    VehicleSpawn v;
+    v.at = {route.lanes.front(), route.start.station};
+    v.path = route.lanes;
+    v.body = VehicleBody::kCar;
+    // Slower than the supporter behind it, which then follows it closely: at the drawn pace
+    // it pulled away and showed itself round the van (seed 2: hidden in 3 of 40 sweeps).
+    v.speed_factor = 0.75;
+    v.event = true;
+    sc_.events.push_back(w_.add_vehicle(v));
+    keep_clear(net_.point_at(v.at.lane, v.at.station), 10.0);
   }
 
   void describe(const char* format, ...) __attribute__((format(printf, 2, 3))) {
@@ -482,7 +513,12 @@ class Builder {
     Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach.id));
-    const int van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
+    const double van_at = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
+    const int van = van_at >= 0.0 ? sc_.supporters.back() : -1;
+    // A car ahead of the van, hidden behind it from the ego on the way to the zebra and seen
+    // by the van: V2X's see-through case (the seed-1 suite's pedestrian_crossing share of
+    // actors hidden and seen by a supporter went 0.088 -> 0.116 with it).
+    if (van >= 0) add_event_car(van_at + 11.0 + r.uniform(0.0, 3.0));
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
       std::vector<Vec2> p = path;
@@ -499,7 +535,8 @@ class Builder {
       add_supporter(forward_route(net_, lane, station, 400.0, r, true));
     }
     describe("pedestrian_crossing: %d pedestrian%s round the corner onto the zebra of intersection %d in front of "
-             "the van ahead of the ego; supporters: the van, the intersection's RSU, a car on the cross road",
+             "the van ahead of the ego, a car ahead of the van; supporters: the van, the intersection's RSU, a car on the "
+             "cross road",
              group, group > 1 ? "s come" : " comes", x.id);
   }
 
@@ -599,13 +636,15 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     fast_arterials_ = true;
-    // A car in the left lane, a little ahead: it stops for the pedestrian and hides them.
+    // A van in the left lane, a little ahead: it stops for the pedestrian and hides them (a
+    // car hid them less: the seed-1 suite's high_speed_road share of actors hidden and seen
+    // by a supporter went 0.016 -> 0.095 with the van).
     const int start_lane = sc_.route.lanes.front();
     const Lane& first = net_.lane(start_lane);
     if (first.left_neighbour >= 0) {
       const double s = std::min(sc_.route.start.station + 12.0, net_.lane(first.left_neighbour).length() - 1.0);
       std::vector<int> lanes{first.left_neighbour};
-      add_supporter(forward_route(net_, first.left_neighbour, s, 450.0, r, true, lanes));
+      add_supporter(forward_route(net_, first.left_neighbour, s, 450.0, r, true, lanes), 0.0, van_params());
       // Its lanes up to the site are kept free too.
       std::vector<int> left;
       for (int l : sc_.route.lanes) {
@@ -629,7 +668,7 @@ class Builder {
     const double trigger = 0.95 * lane.speed_limit * to_lane / speed + 5.0;
     add_event_walker({far_end, near_end, near_end + 2.0 * unit(near_end - far_end)}, speed, conflict, trigger);
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
-             "a car in the left lane; faster traffic; supporters: the car in the left lane, the RSU",
+             "a van in the left lane; faster traffic; supporters: the van in the left lane, the RSU",
              lane.road, zebra.intersection);
   }
 

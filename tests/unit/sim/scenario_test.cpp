@@ -111,6 +111,41 @@ TEST(Scenario, EventPedestriansSetOffOnlyOnceTheirTriggerIsUnderWay) {
   }
 }
 
+// pedestrian_crossing's car ahead of the van is hidden from the ego behind the van while the
+// van sees it, V2X's see-through case: in every seed for a good part of the way to the zebra
+// (where the route turns the ego can see it), and in most sweeps over the three.
+TEST(Scenario, TheCrossingsVanHidesTheCarAheadOfItFromTheEgo) {
+  int all_sampled = 0, all_hidden = 0;
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    RunOptions options;
+    options.world.sensing.every_n_frames = 5;
+    options.max_sim_s = 20.0;
+    int sampled = 0, hidden_seen_by_van = 0;
+    const auto count = [&](const FrameView& view) {
+      if (view.frame == nullptr) return;
+      const AgentSweep* ego = view.frame->sweep_of(view.scenario.ego);
+      const AgentSweep* van = view.frame->sweep_of(view.scenario.supporters.front());
+      if (ego == nullptr || van == nullptr) return;
+      for (std::size_t i = 0; i < view.frame->objects.size(); ++i) {
+        const ObjectState& o = view.frame->objects[i];
+        if (!o.event || o.agent || o.cls != ActorClass::kVehicle) continue;
+        ++sampled;
+        hidden_seen_by_van += ego->object_hits[i] < 5 && van->object_hits[i] >= 20 ? 1 : 0;
+      }
+    };
+    auto run = run_route(sil_town(), scenario_route(*sil_town(), ScenarioKind::kPedestrianCrossing, seed), options, count);
+    ASSERT_TRUE(run.has_value()) << run.error().message;
+    std::printf("[ see-through ] seed %llu: hidden and seen by the van in %d of %d sweeps\n",
+                static_cast<unsigned long long>(seed), hidden_seen_by_van, sampled);
+    EXPECT_GE(sampled, 30) << "the event car is swept in every sensed frame of the first 20 s";
+    EXPECT_GE(4 * hidden_seen_by_van, sampled);
+    all_sampled += sampled;
+    all_hidden += hidden_seen_by_van;
+  }
+  EXPECT_GE(2 * all_hidden, all_sampled);
+}
+
 TEST(Scenario, TheSuiteIsDeterministicWithEveryKindInTurn) {
   const auto a = route_suite(*sil_town(), 1);
   const auto b = route_suite(*sil_town(), 1);
