@@ -636,15 +636,23 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     fast_arterials_ = true;
-    // A van in the left lane, a little ahead: it stops for the pedestrian and hides them (a
-    // car hid them less: the seed-1 suite's high_speed_road share of actors hidden and seen
-    // by a supporter went 0.016 -> 0.095 with the van).
-    const int start_lane = sc_.route.lanes.front();
-    const Lane& first = net_.lane(start_lane);
+    // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
+    // starts beside the first lane of the route that has a left lane (where the route begins
+    // on a street of one lane each way, the arterial's first; before, there was no van
+    // then). The seed-1 suite's high_speed_road share of actors hidden and seen by a
+    // supporter: 0.016 with a car from the route's start, 0.095 with a van, 0.131 with it
+    // placed so and setting the pedestrian off (below).
+    std::size_t k0 = 0;
+    while (k0 < sc_.route.lanes.size() && net_.lane(sc_.route.lanes[k0]).left_neighbour < 0 &&
+           sc_.route.lanes[k0] != lane.id)
+      ++k0;
+    const Lane& first = net_.lane(sc_.route.lanes[std::min(k0, sc_.route.lanes.size() - 1)]);
+    int van = -1;
     if (first.left_neighbour >= 0) {
-      const double s = std::min(sc_.route.start.station + 12.0, net_.lane(first.left_neighbour).length() - 1.0);
+      const double from = k0 == 0 ? sc_.route.start.station : 0.0;
+      const double s = std::min(from + 12.0, net_.lane(first.left_neighbour).length() - 1.0);
       std::vector<int> lanes{first.left_neighbour};
-      add_supporter(forward_route(net_, first.left_neighbour, s, 450.0, r, true, lanes), 0.0, van_params());
+      van = add_supporter(forward_route(net_, first.left_neighbour, s, 450.0, r, true, lanes), 0.0, van_params());
       // Its lanes up to the site are kept free too.
       std::vector<int> left;
       for (int l : sc_.route.lanes) {
@@ -661,12 +669,18 @@ class Builder {
     const double speed = r.uniform(1.4, 1.8);
     const LanePosition on_lane = net_.project(lane.id, Pose2{near_end.x, near_end.y, 0.0});
     const Vec2 conflict = net_.point_at(lane.id, on_lane.station);
-    const double to_lane = norm(conflict - far_end);
-    // A fixed distance at 0.95 x the limit, unlike the other kinds' lead_s: set off by the
-    // ego's pace instead, the pedestrian was in the ego's sight more (seeds 1-8: 616 samples
-    // near the route against 275) but hidden behind the left lane's car in 1, not 11.
-    const double trigger = 0.95 * lane.speed_limit * to_lane / speed + 5.0;
-    add_event_walker({far_end, near_end, near_end + 2.0 * unit(near_end - far_end)}, speed, conflict, trigger);
+    const std::vector<Vec2> path{far_end, near_end, near_end + 2.0 * unit(near_end - far_end)};
+    if (van >= 0 && lane.left_neighbour >= 0) {
+      // Set off by the van's pace, to reach its lane as it reaches the zebra (as the
+      // crossing's by its van): it stops for them and hides them from the ego behind it.
+      const LanePosition on_left = net_.project(lane.left_neighbour, Pose2{near_end.x, near_end.y, 0.0});
+      const Vec2 van_conflict = net_.point_at(lane.left_neighbour, on_left.station);
+      add_event_walker(path, speed, van_conflict, 3.0, false, van, norm(van_conflict - far_end) / speed);
+    } else {
+      // Without the van, a fixed distance from the ego at 0.95 x the limit.
+      const double to_lane = norm(conflict - far_end);
+      add_event_walker(path, speed, conflict, 0.95 * lane.speed_limit * to_lane / speed + 5.0);
+    }
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
              "a van in the left lane; faster traffic; supporters: the van in the left lane, the RSU",
              lane.road, zebra.intersection);

@@ -81,12 +81,14 @@ TEST(Scenario, EveryEventPedestrianSetsOffDuringItsRoute) {
   }
 }
 
-// The crossing's pedestrians are set off by the van's own pace and the blind spot's by the
-// ego's (lead_s), so they reach the lane about when it does. (With fixed distances that
-// assumed a speed, a van starting at rest within the crossing's set them off at t = 0: they
-// had crossed before it came, and in seed 3 the ego never had them within 30 m ahead.)
+// The crossing's and the high-speed road's pedestrians are set off by their van's own pace
+// and the blind spot's by the ego's (lead_s), so they reach the lane about when it does.
+// (With fixed distances that assumed a speed, a van starting at rest within the crossing's
+// set them off at t = 0: they had crossed before it came, and in seed 3 the ego never had
+// them within 30 m ahead.)
 TEST(Scenario, EventPedestriansSetOffOnlyOnceTheirTriggerIsUnderWay) {
-  for (ScenarioKind kind : {ScenarioKind::kPedestrianCrossing, ScenarioKind::kPedestrianBlindSpot}) {
+  for (ScenarioKind kind : {ScenarioKind::kPedestrianCrossing, ScenarioKind::kPedestrianBlindSpot,
+                            ScenarioKind::kHighSpeedRoad}) {
     for (std::uint64_t seed : {1u, 3u, 4u}) {
       SCOPED_TRACE(std::string(to_string(kind)) + " seed " + std::to_string(seed));
       const RouteSpec spec = scenario_route(*sil_town(), kind, seed);
