@@ -18,7 +18,10 @@
 # stage): 49.5 minutes in all, training alone 44.8 (datasets 1.0, detector 16.9 + 4.5 for
 # the grown 3 epochs + 6.7 + 6.6 for the stride-4 steps, fusion 5.2, fused decoder 5.1,
 # evaluation 3.6); that run predates the heading's coding as an axis (sin 2yaw, cos 2yaw, the
-# same day), which changes the targets and not the cost; no run from nothing since. On a
+# same day). The afternoon's run from nothing, with that coding and the see-through scenes,
+# took 67.9 minutes, 62.2 of them training (datasets 1.2, detector 24.2 + 5.9 + 9.5 + 9.2,
+# fusion 6.7, fused decoder 6.7, evaluation 4.4): the first 12 detector epochs took 24.2
+# minutes against 16.9 in the morning, the host about 1.4x slower then. On a
 # slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the mirror's faster
 # training forms) a detector epoch took 9.6 minutes with the grown backbone
 # and a fusion epoch 4.9, so the recipe of that day took about 3 hours there. Every stage
