@@ -517,7 +517,7 @@ class Builder {
     const int van = van_at >= 0.0 ? sc_.supporters.back() : -1;
     // A car ahead of the van, hidden behind it from the ego on the way to the zebra and seen
     // by the van: V2X's see-through case (the seed-1 suite's pedestrian_crossing share of
-    // actors hidden and seen by a supporter went 0.088 -> 0.116 with it).
+    // actors hidden and seen by a supporter went 0.088 -> 0.194 with it).
     if (van >= 0) add_event_car(van_at + 11.0 + r.uniform(0.0, 3.0));
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
@@ -637,11 +637,11 @@ class Builder {
     protect(route_until(lane.id));
     fast_arterials_ = true;
     // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
-    // starts beside the first lane of the route that has a left lane (where the route begins
-    // on a street of one lane each way, the arterial's first; before, there was no van
-    // then). The seed-1 suite's high_speed_road share of actors hidden and seen by a
-    // supporter: 0.016 with a car from the route's start, 0.095 with a van, 0.131 with it
-    // placed so and setting the pedestrian off (below).
+    // starts beside the first lane of the route that has a left lane: routes that begin on a
+    // street of one lane each way had no supporter vehicle before. The seed-1 suite's
+    // high_speed_road share of actors hidden and seen by a supporter: 0.016 with a car beside
+    // the route's start, 0.095 with a van, 0.131 with it placed so and setting the pedestrian
+    // off (below).
     std::size_t k0 = 0;
     while (k0 < sc_.route.lanes.size() && net_.lane(sc_.route.lanes[k0]).left_neighbour < 0 &&
            sc_.route.lanes[k0] != lane.id)
