@@ -355,7 +355,8 @@ class Builder {
     v.path = route.lanes;
     v.body = VehicleBody::kCar;
     // Slower than the supporter behind it, which then follows it closely: at the drawn pace
-    // it pulled away and showed itself round the van (seed 2: hidden in 3 of 40 sweeps).
+    // (0.85-1.05) it pulled away later in the approach and showed itself (the seed-1 suite's
+    // pedestrian_crossing share 0.160, against 0.194 at this one).
     v.speed_factor = 0.75;
     v.event = true;
     sc_.events.push_back(w_.add_vehicle(v));
