@@ -337,11 +337,14 @@ class Builder {
     return {forward_route(net_, lanes.front(), station, sc_.route.length - along + 250.0, r, false, lanes), along};
   }
 
-  // A supporter `ahead` metres in front of the ego on its route, driving it and beyond;
-  // returns where it starts along the route (< 0: not placed).
-  double add_leader(double ahead, const VehicleParams& params = {}) {
+  // A supporter `ahead` metres in front of the ego on its route, driving it and beyond.
+  struct Leader {
+    int agent = -1;      // -1: not placed
+    double along = 0.0;  // where it starts, in metres along the ego's route
+  };
+  Leader add_leader(double ahead, const VehicleParams& params = {}) {
     const AheadOnRoute at = route_from_ahead(ahead, 0.5 * params.length_m, "leader");
-    return add_supporter(at.route, 0.0, params) >= 0 ? at.along : -1.0;
+    return {add_supporter(at.route, 0.0, params), at.along};
   }
 
   // A car of the event `ahead` metres in front of the ego, driving its route: hidden behind
@@ -514,19 +517,18 @@ class Builder {
     Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach.id));
-    const double van_at = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
-    const int van = van_at >= 0.0 ? sc_.supporters.back() : -1;
+    const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
     // A car ahead of the van, hidden behind it from the ego on the way to the zebra and seen
     // by the van: V2X's see-through case (the seed-1 suite's pedestrian_crossing share of
     // actors hidden and seen by a supporter went 0.088 -> 0.194 with it).
-    if (van >= 0) add_event_car(van_at + 11.0 + r.uniform(0.0, 3.0));
+    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0));
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
       std::vector<Vec2> p = path;
       p.front() = p.front() + (1.0 * k) * side;
       const double beside = k == 0 ? 0.0 : (k == 1 ? 0.7 : -0.7);
       for (std::size_t j = p.size() - 3; j < p.size(); ++j) p[j] = p[j] + beside * d;
-      add_event_walker(p, speed, near_end, 3.0, false, van, lead);
+      add_event_walker(p, speed, near_end, 3.0, false, van.agent, lead);
     }
     // A car on the cross road, coming to the intersection, sees round the corner.
     for (const IntersectionArm& b : x.arms) {
@@ -643,11 +645,10 @@ class Builder {
     // high_speed_road share of actors hidden and seen by a supporter: 0.016 with a car beside
     // the route's start, 0.095 with a van, 0.131 with it placed so and setting the pedestrian
     // off (below).
+    // (The site lane has one, find_sites, so the search ends there at the latest.)
     std::size_t k0 = 0;
-    while (k0 < sc_.route.lanes.size() && net_.lane(sc_.route.lanes[k0]).left_neighbour < 0 &&
-           sc_.route.lanes[k0] != lane.id)
-      ++k0;
-    const Lane& first = net_.lane(sc_.route.lanes[std::min(k0, sc_.route.lanes.size() - 1)]);
+    while (k0 + 1 < sc_.route.lanes.size() && net_.lane(sc_.route.lanes[k0]).left_neighbour < 0) ++k0;
+    const Lane& first = net_.lane(sc_.route.lanes[k0]);
     int van = -1;
     if (first.left_neighbour >= 0) {
       const double from = k0 == 0 ? sc_.route.start.station : 0.0;

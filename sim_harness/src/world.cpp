@@ -827,7 +827,7 @@ bool World::zebra_clear(int crossing) const {
   const ZebraAxis z = axis_of(c);
   const double len = z.length;
   if (len <= 0.0) return true;
-  const Vec2 u = z.u, n = left_of(u);
+  const Vec2 n = left_of(z.u);
   for (const CorridorBody& b : bodies_) {
     if (b.cls == ActorClass::kPedestrian) continue;
     const double x = z.along(b.box.pose.position()), y = z.across(b.box.pose.position());
@@ -837,7 +837,7 @@ bool World::zebra_clear(int crossing) const {
     const double toward = dot(h, n);
     if (std::abs(toward) < 0.5 || y * toward >= 0.0) continue;  // not heading at the zebra
     const double t = std::abs(y) / std::abs(toward);
-    const double x_at = x + t * dot(h, u);
+    const double x_at = x + t * dot(h, z.u);
     if (x_at < -2.0 || x_at > len + 2.0) continue;  // passes beside it
     const double distance = (std::abs(y) - reach) / std::abs(toward);
     if (distance > 60.0) continue;
