@@ -347,9 +347,9 @@ class Builder {
     return {add_supporter(at.route, 0.0, params), at.along};
   }
 
-  // A car of the event `ahead` metres in front of the ego, driving its route: hidden behind
-  // whatever supporter is between them (the see-through case of V2X).
-  void add_event_car(double ahead) {
+  // A car of the event `ahead` metres in front of the ego, driving its route at `pace` x the
+  // lane limits: hidden behind whatever supporter is between them (the see-through case of V2X).
+  void add_event_car(double ahead, double pace) {
     constexpr double kHalfCar = 2.4;
     const Route route = route_from_ahead(ahead, kHalfCar, "event_car").route;
     if (route.lanes.empty()) return;
@@ -357,13 +357,18 @@ class Builder {
     v.at = {route.lanes.front(), route.start.station};
     v.path = route.lanes;
     v.body = VehicleBody::kCar;
-    // Slower than the supporter behind it, which then follows it closely: at the drawn pace
-    // (0.85-1.05) it pulled away later in the approach and showed itself (the seed-1 suite's
-    // pedestrian_crossing share 0.160, against 0.194 at this one).
-    v.speed_factor = 0.75;
+    v.speed_factor = pace;
     v.event = true;
     sc_.events.push_back(w_.add_vehicle(v));
     keep_clear(net_.point_at(v.at.lane, v.at.station), 10.0);
+  }
+
+  // A van 12-16 m ahead of the ego with a car 11-14 m ahead of it, both driving the ego's
+  // route: the van hides the car from the ego and sees it, V2X's see-through case.
+  Leader add_van_with_car_ahead(Rng& r, double car_pace) {
+    const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
+    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0), car_pace);
+    return van;
   }
 
   void describe(const char* format, ...) __attribute__((format(printf, 2, 3))) {
@@ -517,11 +522,11 @@ class Builder {
     Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach.id));
-    const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
-    // A car ahead of the van, hidden behind it from the ego on the way to the zebra and seen
-    // by the van: V2X's see-through case (the seed-1 suite's pedestrian_crossing share of
-    // actors hidden and seen by a supporter went 0.088 -> 0.194 with it).
-    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0));
+    // The car ahead is slower than the van, which then follows it closely: the seed-1 suite's
+    // pedestrian_crossing share of actors hidden and seen by a supporter went 0.088 -> 0.194
+    // with it; at the drawn pace (0.85-1.05) it pulled away later in the approach and showed
+    // itself (0.160).
+    const Leader van = add_van_with_car_ahead(r, 0.75);
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
       std::vector<Vec2> p = path;
@@ -597,6 +602,12 @@ class Builder {
     Chain ch = chain_around(net_, turn.id, 0.0, 70.0 + r.uniform(0.0, 30.0), 130.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach));
+    // The ego queued behind a van, a car ahead of it, all three turning left: the van hides
+    // the car and much of the box from the ego. Dense seeds 1-60: the share of actors hidden
+    // and seen by a supporter 0.032 -> 0.173, two routes blocked either way (a car at 0.75 x
+    // the limits, as the crossing's: four, the three coming later to a fuller box).
+    Rng see_through = r.stream("see_through");
+    add_van_with_car_ahead(see_through, 0.95);
     Vec2 in_dir;
     for (const IntersectionArm& a : x.arms)
       if (std::find(a.incoming.begin(), a.incoming.end(), approach) != a.incoming.end()) in_dir = a.direction;
@@ -627,8 +638,8 @@ class Builder {
         }
       }
     }
-    describe("dense_intersection: the ego turns left at intersection %d across traffic from every arm; supporters: "
-             "the RSU, the first car queued opposite", x.id);
+    describe("dense_intersection: the ego turns left at intersection %d across traffic from every arm, behind a van "
+             "and a car ahead of it; supporters: the van, the RSU, the first car queued opposite", x.id);
   }
 
   void build_high_speed(const Site& site) {
