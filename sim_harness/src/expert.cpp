@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 namespace s2d::sim {
 
@@ -14,9 +15,33 @@ constexpr double kGravity = 9.80665;
 constexpr double kPedestrianGap = 4.0;  // IDM standstill gap kept to people, metres
 constexpr double kEndOverrun = 10.0;    // the plan runs on this far past the route's end
 constexpr double kPathBehind = 4.0;     // the planned path starts this far behind the footprint centre
+constexpr double kZebraMargin = 1.0;    // waiting short of a zebra, the front stays this far off it
+constexpr double kSlowLeader = 2.5;     // m/s: a leader this slow may stop beyond the next zebra
+constexpr double kLeaderStopDecel = 3.0;  // m/s^2: how it is assumed to come to rest
 
 std::size_t idx(int i) noexcept { return static_cast<std::size_t>(i); }
 Vec2 left_of(Vec2 d) noexcept { return {-d.y, d.x}; }
+
+// Where the route crosses the zebra's line between its ends: the route arc length there, and
+// the sine of the angle between them; nothing if it does not.
+struct RouteCrossing {
+  double s = 0.0;
+  double sine = 1.0;
+  double along = 0.0;  // on the zebra
+};
+std::optional<RouteCrossing> route_crossing(const RouteTrack& t, const ZebraAxis& z) noexcept {
+  const auto& line = t.route.polyline;
+  for (std::size_t i = 0; i + 1 < line.size(); ++i) {
+    const double yp = z.across(line[i]), yq = z.across(line[i + 1]);
+    const double len = t.cumulative[i + 1] - t.cumulative[i];
+    if ((yp > 0.0) == (yq > 0.0) || len <= 0.0) continue;
+    const double u = yp / (yp - yq);
+    const double along = z.along(line[i] + u * (line[i + 1] - line[i]));
+    if (along < 0.0 || along > z.length) continue;
+    return RouteCrossing{t.cumulative[i] + u * len, std::abs(cross(z.u, (1.0 / len) * (line[i + 1] - line[i]))), along};
+  }
+  return std::nullopt;
+}
 
 std::size_t route_lane_at(const RouteTrack& t, double s) noexcept {
   const auto it = std::upper_bound(t.lane_start.begin(), t.lane_start.end(), s);
@@ -33,6 +58,7 @@ std::string_view to_string(ExpertReason reason) noexcept {
     case ExpertReason::kPedestrian: return "pedestrian";
     case ExpertReason::kOvertake: return "overtake";
     case ExpertReason::kBlockedBox: return "blocked_box";
+    case ExpertReason::kZebraClear: return "zebra_clear";
     case ExpertReason::kRouteEnd: return "route_end";
   }
   return "unknown";
@@ -59,6 +85,14 @@ Expert::Expert(const World& world, int agent, ExpertConfig config, const Rng& no
   for (double s : targets_)
     if (s > 0.0 && (kept.empty() || s - kept.back() > 10.0 || s == t.route.length)) kept.push_back(s);
   targets_ = std::move(kept);
+
+  for (const Crossing& c : net.crossings()) {
+    const auto at = route_crossing(t, axis_of(c));
+    if (!at) continue;
+    const double half = 0.5 * c.width / std::max(at->sine, 0.3);
+    zebras_.push_back({at->s - half, at->s + half, c.id, at->along});
+  }
+  std::sort(zebras_.begin(), zebras_.end(), [](const ZebraSpan& a, const ZebraSpan& b) { return a.from < b.from; });
 }
 
 // ---- path and speed ------------------------------------------------------------------------
@@ -249,6 +283,31 @@ double Expert::box_stop(const World& world, const Agent& me, const Obstruction& 
   return kInf;
 }
 
+// Metres from the front to where it waits short of the next zebra, while someone crossing
+// there is yet to pass its part and the road user it follows stops too close beyond it for
+// its body to clear it: walkers keep walking and walk into a car standing on their way
+// (dense_intersection seed 26, the ego queued on a mid-block zebra behind a van). Infinite
+// when it need not wait.
+double Expert::zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const {
+  if (!leader.found || leader.predicted || leader.cls == ActorClass::kPedestrian) return kInf;
+  if (leader.speed_along > kSlowLeader) return kInf;
+  // Where the leader's back comes to rest if it is slowing to a stop: waiting for it to stand
+  // (below 1 m/s, as box_stop does) found the ego already on the zebra (seed 26).
+  const double front = me.track.progress + 0.5 * me.params.length_m;
+  const double v_leader = std::max(leader.speed_along, 0.0);
+  const double leader_rear = front + leader.gap + v_leader * v_leader / (2.0 * kLeaderStopDecel);
+  for (const ZebraSpan& z : zebras_) {
+    if (z.from <= front) continue;  // passed, or already on it: clear it
+    const double to_zebra = z.from - front;
+    if (z.from >= leader_rear || to_zebra > 40.0) return kInf;
+    if (leader_rear - z.to >= me.params.length_m + config_.idm.min_gap) return kInf;  // room beyond
+    if (!world.walker_yet_to_pass(z.crossing, z.along, 0.5 * me.params.width_m)) return kInf;
+    if (stopping_decel(me.state.speed_m_s, to_zebra) > world.arbiter().params().commit_decel) return kInf;
+    return std::max(0.0, to_zebra - kZebraMargin);
+  }
+  return kInf;
+}
+
 VehicleControl Expert::pursue(const Agent& me, double accel) const {
   const VehicleParams& vp = me.params;
   const double v = me.state.speed_m_s;
@@ -305,8 +364,10 @@ ExpertOutput Expert::drive(const World& world) {
   const double yield_s = rw.yield ? half_length + rw.stop_distance : kInf;
   const double box = box_stop(world, me, leader);
   const double box_s = std::isfinite(box) ? half_length + box : kInf;
+  const double zebra = zebra_stop(world, me, leader);
+  const double zebra_s = std::isfinite(zebra) ? half_length + zebra : kInf;
   const double end_s = me.track.remaining() + kEndOverrun;
-  const double stop_s = std::min({yield_s, box_s, end_s});
+  const double stop_s = std::min({yield_s, box_s, zebra_s, end_s});
   const double leader_s = leader.found ? half_length + leader.gap : kInf;
   const bool pedestrian = leader.found && leader.cls == ActorClass::kPedestrian;
   const double lead_speed = leader.found ? leader.speed_along : 0.0;
@@ -325,6 +386,8 @@ ExpertOutput Expert::drive(const World& world) {
       out.obstruction = rw.blocker;
     } else if (stop_s == box_s) {
       out.reason = ExpertReason::kBlockedBox;
+    } else if (stop_s == zebra_s) {
+      out.reason = ExpertReason::kZebraClear;
     } else {
       out.reason = ExpertReason::kRouteEnd;
     }

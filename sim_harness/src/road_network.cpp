@@ -10,6 +10,11 @@
 
 namespace s2d::sim {
 
+ZebraAxis axis_of(const Crossing& c) noexcept {
+  const double len = norm(c.b - c.a);
+  return {c.a, len > 0.0 ? (1.0 / len) * (c.b - c.a) : Vec2{1.0, 0.0}, len};
+}
+
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();

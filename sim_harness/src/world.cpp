@@ -63,19 +63,6 @@ NextConnector next_connector(const RoadNetwork& net, std::span<const int> lanes,
   return {};
 }
 
-// Where a zebra runs: from a towards b, `length` long.
-struct ZebraAxis {
-  Vec2 origin, u;
-  double length = 0.0;
-  [[nodiscard]] double along(Vec2 p) const noexcept { return dot(p - origin, u); }
-  [[nodiscard]] double across(Vec2 p) const noexcept { return dot(p - origin, left_of(u)); }
-};
-
-ZebraAxis axis_of(const Crossing& c) noexcept {
-  const double len = norm(c.b - c.a);
-  return {c.a, len > 0.0 ? (1.0 / len) * (c.b - c.a) : Vec2{1.0, 0.0}, len};
-}
-
 }  // namespace
 
 // By lane id: the zebra that a connector's road users cross just before it (the one of its
@@ -810,13 +797,11 @@ void World::collect_zebra_walkers() {
   }
 }
 
-bool World::walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept {
-  if (zebra.crossing < 0) return false;
-  const double reach = zebra.lane_half_width + kZebraLaneMargin;
+bool World::walker_yet_to_pass(int crossing, double along, double half_width) const noexcept {
+  const double reach = half_width + kZebraLaneMargin;
   for (const ZebraWalker& w : zebra_walkers_) {
-    if (w.crossing != zebra.crossing) continue;
-    const bool past = (w.speed_along > 0.0 && w.along > zebra.lane_along + reach) ||
-                      (w.speed_along < 0.0 && w.along < zebra.lane_along - reach);
+    if (w.crossing != crossing) continue;
+    const bool past = (w.speed_along > 0.0 && w.along > along + reach) || (w.speed_along < 0.0 && w.along < along - reach);
     if (!past) return true;
   }
   return false;

@@ -153,5 +153,111 @@ TEST(Expert, WaypointsAreTheFuturePlanInTheEgoFrame) {
   EXPECT_GT(out.target_point.x, 4.0);
 }
 
+// A lane through a mid-block zebra with 28 m of it before the zebra and 12 m after.
+struct ZebraSite {
+  int lane = -1;
+  const Crossing* zebra = nullptr;
+  double station = 0.0;  // where the lane's centre line crosses the zebra
+};
+
+ZebraSite mid_block_zebra(const RoadNetwork& net) {
+  for (const Crossing& c : net.crossings()) {
+    if (c.intersection >= 0) continue;
+    for (const Lane& l : net.lanes()) {
+      if (l.is_connector() || l.road != c.road) continue;
+      const Vec2 middle = 0.5 * (c.a + c.b);
+      const double s = net.project(l.id, Pose2{middle.x, middle.y, 0.0}).station;
+      if (s >= 28.0 && s <= l.length() - 12.0) return {l.id, &c, s};
+    }
+  }
+  ADD_FAILURE() << "no mid-block zebra with room around it";
+  return {};
+}
+
+struct ZebraQueueRun {
+  double most_front_past_zebra = -1e9;  // while someone was yet to pass the ego's part of it
+  double final_front_past_zebra = 0.0;
+  int zebra_clear_decisions = 0;
+  int contacts = 0;
+};
+
+// The ego comes at 5 m/s to a mid-block zebra; a car stands 1.5 m beyond it, too close for
+// the ego to clear the zebra behind it. With `walker`, someone crosses the zebra from its far
+// end at 0.8 m/s, towards and through the ego's lane.
+ZebraQueueRun queue_at_a_zebra(bool walker) {
+  ZebraQueueRun out;
+  World w = make_world();
+  const RoadNetwork& net = w.network();
+  const ZebraSite site = mid_block_zebra(net);
+  if (site.zebra == nullptr) return out;
+  auto route = net.route_along({site.lane}, site.station - 25.0, net.lane(site.lane).length() - 1.0);
+  if (!route) {
+    ADD_FAILURE() << route.error().message;
+    return out;
+  }
+  const int ego = w.add_ego(*route, 5.0);
+  Expert expert(w, ego, ExpertConfig{}, Rng(7));
+  const auto spans = expert.zebra_spans();
+  const auto span = std::find_if(spans.begin(), spans.end(), [&](const Expert::ZebraSpan& z) { return z.crossing == site.zebra->id; });
+  if (span == spans.end()) {
+    ADD_FAILURE() << "the expert does not see its route cross the zebra";
+    return out;
+  }
+  // Perpendicular to the lane, the zebra spans its width along the route, 25 m on.
+  EXPECT_NEAR(span->to - span->from, site.zebra->width, 0.2);
+  EXPECT_NEAR(0.5 * (span->from + span->to), 25.0, 0.3);
+
+  VehicleParams car;
+  const double leader_centre = site.station + 0.5 * site.zebra->width + 1.5 + 0.5 * car.length_m;
+  auto leader_route = net.route_along({site.lane}, leader_centre, net.lane(site.lane).length());
+  if (!leader_route) {
+    ADD_FAILURE() << leader_route.error().message;
+    return out;
+  }
+  const int leader = w.add_supporter(*leader_route, 0.0, car);  // nobody drives it: it stands
+  const double leader_rear = net.project(site.lane, w.agent(leader).body().pose).station - 0.5 * car.length_m;
+  EXPECT_NEAR(leader_rear - (site.station + 0.5 * site.zebra->width), 1.5, 0.3) << "the car stands 1.5 m beyond the zebra";
+
+  const ZebraAxis axis = axis_of(*site.zebra);
+  if (walker) {
+    // From the end farther from the ego's lane.
+    const bool from_b = span->along < 0.5 * axis.length;
+    ScriptedWalkerSpawn p;
+    p.path = from_b ? std::vector<Vec2>{site.zebra->b, site.zebra->a} : std::vector<Vec2>{site.zebra->a, site.zebra->b};
+    p.speed = 0.8;
+    p.trigger.agent = -1;
+    p.trigger.at_time_s = 0.0;
+    w.add_scripted_walker(p);
+  }
+  const double half_length = 0.5 * w.agent(ego).params.length_m;
+  while (w.time_s() < 40.0) {
+    if (w.steps() % 2 == 0) {
+      const ExpertOutput plan = expert.drive(w);
+      w.set_control(ego, plan.control);
+      out.zebra_clear_decisions += plan.reason == ExpertReason::kZebraClear ? 1 : 0;
+    }
+    w.step();
+    out.contacts += static_cast<int>(std::count_if(w.contacts().begin(), w.contacts().end(), [&](const Contact& c) { return c.agent == ego; }));
+    const double past = w.agent(ego).track.progress + half_length - span->from;
+    if (w.walker_yet_to_pass(span->crossing, span->along, 0.5 * w.agent(ego).params.width_m))
+      out.most_front_past_zebra = std::max(out.most_front_past_zebra, past);
+    out.final_front_past_zebra = past;
+  }
+  return out;
+}
+
+TEST(Expert, WaitsShortOfAZebraThatSomeoneCrossesWhenTheQueueLeavesNoRoomBeyondIt) {
+  const ZebraQueueRun crossing = queue_at_a_zebra(true);
+  EXPECT_GT(crossing.zebra_clear_decisions, 0);
+  EXPECT_LT(crossing.most_front_past_zebra, 0.0) << "its front stayed short of the zebra while the walker was to pass";
+  EXPECT_GT(crossing.most_front_past_zebra, -15.0) << "it came up to the zebra";
+  EXPECT_EQ(crossing.contacts, 0);
+  // Nobody on the zebra: it pulls up behind the car, over the zebra, as a queue does.
+  const ZebraQueueRun empty = queue_at_a_zebra(false);
+  EXPECT_EQ(empty.zebra_clear_decisions, 0);
+  EXPECT_GT(empty.final_front_past_zebra, 0.0);
+  EXPECT_EQ(empty.contacts, 0);
+}
+
 }  // namespace
 }  // namespace s2d::sim

@@ -69,7 +69,17 @@ struct ExpertConfig {
   ControlNoise noise;
 };
 
-enum class ExpertReason : std::uint8_t { kCruise, kFollow, kYield, kPedestrian, kOvertake, kBlockedBox, kRouteEnd };
+enum class ExpertReason : std::uint8_t {
+  kCruise,
+  kFollow,
+  kYield,
+  kPedestrian,
+  kOvertake,
+  kBlockedBox,
+  kZebraClear,  // waits short of a zebra that someone crosses and the queue ahead leaves no room beyond
+  kRouteEnd,
+};
+inline constexpr std::size_t kExpertReasonCount = 8;
 [[nodiscard]] std::string_view to_string(ExpertReason reason) noexcept;
 
 struct ExpertOutput {
@@ -99,6 +109,13 @@ class Expert {
   [[nodiscard]] int agent() const noexcept { return agent_; }
   [[nodiscard]] const ExpertConfig& config() const noexcept { return config_; }
   [[nodiscard]] std::span<const double> target_stations() const noexcept { return targets_; }
+  // Where its route crosses a zebra, which it keeps clear of while someone crosses (zebra_stop).
+  struct ZebraSpan {
+    double from = 0.0, to = 0.0;  // route arc lengths where the route enters and leaves it
+    int crossing = -1;
+    double along = 0.0;           // where on the zebra the route crosses it (ZebraAxis::along)
+  };
+  [[nodiscard]] std::span<const ZebraSpan> zebra_spans() const noexcept { return zebras_; }
 
  private:
   void build_path(const World& world, const Agent& me);
@@ -109,6 +126,7 @@ class Expert {
                                   double stop_s) const noexcept;
   void update_overtaking(const World& world, const Agent& me, const Obstruction& leader);
   [[nodiscard]] double box_stop(const World& world, const Agent& me, const Obstruction& leader) const;
+  [[nodiscard]] double zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] Vec2 path_point(double s) const noexcept;
   [[nodiscard]] double path_curvature(double s) const noexcept;
   [[nodiscard]] double steer_for(const Agent& me) const noexcept;
@@ -119,6 +137,7 @@ class Expert {
   ExpertConfig config_;
   Rng noise_;
   std::vector<double> targets_;  // route arc lengths of the sparse plan
+  std::vector<ZebraSpan> zebras_;  // every zebra the route crosses, in route order
   double lateral_ = 0.0;         // the current planned shift left of the route
   double lateral_target_ = 0.0;
   std::int32_t overtaking_ = -1;

@@ -116,6 +116,15 @@ struct Crossing {
   friend bool operator==(const Crossing&, const Crossing&) = default;
 };
 
+// A zebra's line from a to b: how far along it (0 at a) and beside it (+ left) a point is.
+struct ZebraAxis {
+  Vec2 origin, u;
+  double length = 0.0;
+  [[nodiscard]] double along(Vec2 p) const noexcept { return dot(p - origin, u); }
+  [[nodiscard]] double across(Vec2 p) const noexcept { return cross(u, p - origin); }
+};
+[[nodiscard]] ZebraAxis axis_of(const Crossing& c) noexcept;
+
 struct LanePoint {
   int lane = -1;
   double station = 0.0;

@@ -116,7 +116,7 @@ struct RouteOutcome {
   std::uint64_t steps = 0;
   std::uint64_t sweeps = 0;
   std::uint64_t gridlocks_cleared = 0;  // background rings broken (TrafficParams::gridlock_clear_s)
-  std::array<std::uint64_t, 7> expert_reasons{};  // decisions by ExpertReason
+  std::array<std::uint64_t, kExpertReasonCount> expert_reasons{};  // decisions by ExpertReason
   EgoDriver driver = EgoDriver::kExpert;
   CanActuationStats actuation;  // EgoDriver::kExpertThroughCan only
   double wall_s = 0.0;          // not deterministic: never written to JSON

@@ -234,6 +234,10 @@ class World {
   // What the agent's driver keeps its distance to or yields to (track id, 0: nothing), so that
   // the gridlock test sees rings through agents too; agents themselves never leave.
   void report_obstruction(int agent, std::uint32_t track_id) noexcept;
+  // Whether someone crossing on zebra `crossing` is in, or still walking towards, the part of
+  // it `along` metres from its end a, `half_width` either side (a lane, a vehicle's body): a
+  // vehicle standing there would stand in their way (right_of_way.hpp rule 4).
+  [[nodiscard]] bool walker_yet_to_pass(int crossing, double along, double half_width) const noexcept;
   void set_sensing(const SensingConfig& sensing) noexcept { config_.sensing = sensing; }
 
   // ---- time ----------------------------------------------------------------------------------
@@ -325,9 +329,9 @@ class World {
   };
   [[nodiscard]] static std::vector<ZebraBeforeConnector> zebras_before_connectors(const RoadNetwork& net);
   void collect_zebra_walkers();  // zebra_walkers_: the pedestrians crossing on zebras now
-  // Whether someone on the zebra is in, or still walking towards, the approach lane's part of
-  // it: a car edging up over the zebra there would stand in their way (right_of_way.hpp rule 4).
-  [[nodiscard]] bool walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept;
+  [[nodiscard]] bool walker_yet_to_pass(const ZebraBeforeConnector& zebra) const noexcept {
+    return zebra.crossing >= 0 && walker_yet_to_pass(zebra.crossing, zebra.lane_along, zebra.lane_half_width);
+  }
   void place_walker(Actor& a) const;
   void walker_to_sidewalk(Actor& a, Vec2 p);
 
