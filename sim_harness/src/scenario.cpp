@@ -315,11 +315,13 @@ class Builder {
 
   // A route that starts `ahead` metres along the ego's (or just beyond the intersection that
   // falls in) and drives the rest of it and 250 m beyond; no lanes if it cannot start there.
+  // With `leave_before`, one of the ego's lanes, it turns off at the intersection before that
+  // lane instead (no lanes if there is none between its start and that lane, or no other way).
   struct AheadOnRoute {
     Route route;
     double along = 0.0;  // where it starts, in metres along the ego's route
   };
-  AheadOnRoute route_from_ahead(double ahead, double half_length, const char* stream) {
+  AheadOnRoute route_from_ahead(double ahead, double half_length, const char* stream, int leave_before = -1) {
     const RouteTrack t = make_route_track(net_, sc_.route);
     const double s = std::min(ahead, 0.5 * t.route.length);
     std::size_t k = 0;
@@ -330,11 +332,27 @@ class Builder {
       ++k;
       station = half_length + 1.0;
     }
-    const std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
+    std::vector<int> lanes(sc_.route.lanes.begin() + static_cast<std::ptrdiff_t>(k), sc_.route.lanes.end());
     if (net_.lane(lanes.front()).is_connector()) return {};
     Rng r = rng_.stream(stream);
+    if (leave_before >= 0 && !turn_off_before(lanes, leave_before, r)) return {};
     const double along = t.lane_start[k] + station;
     return {forward_route(net_, lanes.front(), station, sc_.route.length - along + 250.0, r, false, lanes), along};
+  }
+
+  // Cuts `lanes` (a route from a road lane) at the intersection before `lane` and takes
+  // another way through it; false if the cut leaves no road lane or there is no other way.
+  bool turn_off_before(std::vector<int>& lanes, int lane, Rng& r) const {
+    const auto at = std::find(lanes.begin(), lanes.end(), lane);
+    if (at == lanes.end() || at - lanes.begin() < 2 || !net_.lane(*(at - 1)).is_connector()) return false;
+    const int route_connector = *(at - 1);
+    lanes.erase(at - 1, lanes.end());
+    std::vector<int> others;
+    for (int next : net_.lane(lanes.back()).successors)
+      if (next != route_connector) others.push_back(next);
+    if (others.empty()) return false;
+    lanes.push_back(pick(others, r));
+    return true;
   }
 
   // A supporter `ahead` metres in front of the ego on its route, driving it and beyond.
@@ -342,16 +360,16 @@ class Builder {
     int agent = -1;      // -1: not placed
     double along = 0.0;  // where it starts, in metres along the ego's route
   };
-  Leader add_leader(double ahead, const VehicleParams& params = {}) {
-    const AheadOnRoute at = route_from_ahead(ahead, 0.5 * params.length_m, "leader");
+  Leader add_leader(double ahead, const VehicleParams& params = {}, int leave_before = -1) {
+    const AheadOnRoute at = route_from_ahead(ahead, 0.5 * params.length_m, "leader", leave_before);
     return {add_supporter(at.route, 0.0, params), at.along};
   }
 
   // A car of the event `ahead` metres in front of the ego, driving its route at `pace` x the
   // lane limits: hidden behind whatever supporter is between them (the see-through case of V2X).
-  void add_event_car(double ahead, double pace) {
+  void add_event_car(double ahead, double pace, int leave_before = -1) {
     constexpr double kHalfCar = 2.4;
-    const Route route = route_from_ahead(ahead, kHalfCar, "event_car").route;
+    const Route route = route_from_ahead(ahead, kHalfCar, "event_car", leave_before).route;
     if (route.lanes.empty()) return;
     VehicleSpawn v;
     v.at = {route.lanes.front(), route.start.station};
@@ -365,9 +383,9 @@ class Builder {
 
   // A van 12-16 m ahead of the ego with a car 11-14 m ahead of it, both driving the ego's
   // route: the van hides the car from the ego and sees it, V2X's see-through case.
-  Leader add_van_with_car_ahead(Rng& r, double car_pace) {
-    const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params());
-    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0), car_pace);
+  Leader add_van_with_car_ahead(Rng& r, double car_pace, int leave_before = -1) {
+    const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params(), leave_before);
+    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0), car_pace, leave_before);
     return van;
   }
 
@@ -443,7 +461,13 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     add_event_walker({wait, step_out, across}, speed, step_out, kTriggerMargin, child, -1, lead);
-    add_leader(35.0);
+    // A van with a car ahead of it that turn off at the intersection before the truck's
+    // street: the van hides the car from the ego on the way, and the ego still comes to the
+    // truck on its own. The car ahead that passes the gap first then starts farther ahead,
+    // clear of them.
+    Rng see_through = r.stream("see_through");
+    const Leader van = add_van_with_car_ahead(see_through, 0.95, lane.id);
+    add_leader(van.agent >= 0 ? 42.0 : 35.0);
     // An oncoming car that is level with the gap about when the pedestrian steps out.
     const auto& oncoming = oncoming_lanes(net_, lane);
     if (!oncoming.empty()) {
@@ -650,6 +674,12 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     fast_arterials_ = true;
+    // A van with a car ahead of it in the ego's lane that turn off at the intersection before
+    // the site's street: hidden from the ego on the way, and gone before the zebra, where the
+    // ego meets the pedestrian on its own (a van that stays takes that from it: it stops for
+    // the pedestrian and the ego waits behind).
+    Rng see_through = r.stream("see_through");
+    add_van_with_car_ahead(see_through, 0.95, lane.id);
     // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
     // starts beside the first lane of the route that has a left lane: routes that begin on a
     // street of one lane each way had no supporter vehicle before. The seed-1 suite's
