@@ -491,8 +491,11 @@ class Builder {
     if (nearest_sidewalk(at.to_parent({0.0, strip - 0.5 * park - 1.5}), piece, station)) {
       w_.add_walker({piece, station, r.bernoulli(0.5) ? 1 : -1, 0.0, false});
     }
-    describe("%s: %s steps out from behind a %.1f m truck parked on road %d (lane %d); supporters: a car ahead, an oncoming car",
-             "pedestrian_blind_spot", child ? "a child" : "a pedestrian", truck_length, lane.road, lane.id);
+    const bool pair = van.agent >= 0;
+    describe("%s: %s steps out from behind a %.1f m truck parked on road %d (lane %d)%s; supporters: %sa car ahead, an "
+             "oncoming car",
+             "pedestrian_blind_spot", child ? "a child" : "a pedestrian", truck_length, lane.road, lane.id,
+             pair ? ", a van and a car ahead of it turn off before that street" : "", pair ? "the van, " : "");
   }
 
   void build_crossing(const Site& site) {
@@ -631,7 +634,7 @@ class Builder {
     // and seen by a supporter 0.032 -> 0.173, two routes blocked either way (a car at 0.75 x
     // the limits, as the crossing's: four, the three coming later to a fuller box).
     Rng see_through = r.stream("see_through");
-    add_van_with_car_ahead(see_through, 0.95);
+    const bool pair = add_van_with_car_ahead(see_through, 0.95).agent >= 0;
     Vec2 in_dir;
     for (const IntersectionArm& a : x.arms)
       if (std::find(a.incoming.begin(), a.incoming.end(), approach) != a.incoming.end()) in_dir = a.direction;
@@ -662,8 +665,9 @@ class Builder {
         }
       }
     }
-    describe("dense_intersection: the ego turns left at intersection %d across traffic from every arm, behind a van "
-             "and a car ahead of it; supporters: the van, the RSU, the first car queued opposite", x.id);
+    describe("dense_intersection: the ego turns left at intersection %d across traffic from every arm%s; supporters: "
+             "%sthe RSU, the first car queued opposite",
+             x.id, pair ? ", behind a van and a car ahead of it" : "", pair ? "the van, " : "");
   }
 
   void build_high_speed(const Site& site) {
@@ -679,7 +683,7 @@ class Builder {
     // ego meets the pedestrian on its own (a van that stays takes that from it: it stops for
     // the pedestrian and the ego waits behind).
     Rng see_through = r.stream("see_through");
-    add_van_with_car_ahead(see_through, 0.95, lane.id);
+    const Leader pair = add_van_with_car_ahead(see_through, 0.95, lane.id);
     // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
     // starts beside the first lane of the route that has a left lane: routes that begin on a
     // street of one lane each way had no supporter vehicle before. The seed-1 suite's
@@ -725,8 +729,9 @@ class Builder {
       add_event_walker(path, speed, conflict, 0.95 * lane.speed_limit * to_lane / speed + 5.0);
     }
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
-             "a van in the left lane; faster traffic; supporters: the van in the left lane, the RSU",
-             lane.road, zebra.intersection);
+             "a van in the left lane%s; faster traffic; supporters: %sthe van in the left lane, the RSU",
+             lane.road, zebra.intersection, pair.agent >= 0 ? "; a van and a car ahead of it turn off before that road" : "",
+             pair.agent >= 0 ? "the van ahead, " : "");
   }
 
   // ---- background ----
