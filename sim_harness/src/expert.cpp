@@ -22,8 +22,8 @@ constexpr double kLeaderStopDecel = 3.0;  // m/s^2: how it is assumed to come to
 std::size_t idx(int i) noexcept { return static_cast<std::size_t>(i); }
 Vec2 left_of(Vec2 d) noexcept { return {-d.y, d.x}; }
 
-// Where the route crosses the zebra's line between its ends: the route arc length there, and
-// the sine of the angle between them; nothing if it does not.
+// Where the route crosses the zebra's line between its ends: the route arc length there, the
+// sine of the angle between them and the place on the zebra; nothing if it does not.
 struct RouteCrossing {
   double s = 0.0;
   double sine = 1.0;

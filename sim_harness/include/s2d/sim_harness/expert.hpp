@@ -79,7 +79,7 @@ enum class ExpertReason : std::uint8_t {
   kZebraClear,  // waits short of a zebra that someone crosses and the queue ahead leaves no room beyond
   kRouteEnd,
 };
-inline constexpr std::size_t kExpertReasonCount = 8;
+inline constexpr std::size_t kExpertReasonCount = static_cast<std::size_t>(ExpertReason::kRouteEnd) + 1;
 [[nodiscard]] std::string_view to_string(ExpertReason reason) noexcept;
 
 struct ExpertOutput {
