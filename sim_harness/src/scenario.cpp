@@ -382,7 +382,8 @@ class Builder {
   }
 
   // A van 12-16 m ahead of the ego with a car 11-14 m ahead of it, both driving the ego's
-  // route: the van hides the car from the ego and sees it, V2X's see-through case.
+  // route (up to the intersection before `leave_before`, when given): the van hides the car
+  // from the ego and sees it, V2X's see-through case.
   Leader add_van_with_car_ahead(Rng& r, double car_pace, int leave_before = -1) {
     const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params(), leave_before);
     if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0), car_pace, leave_before);
@@ -683,7 +684,7 @@ class Builder {
     // ego meets the pedestrian on its own (a van that stays takes that from it: it stops for
     // the pedestrian and the ego waits behind).
     Rng see_through = r.stream("see_through");
-    const Leader pair = add_van_with_car_ahead(see_through, 0.95, lane.id);
+    const bool pair = add_van_with_car_ahead(see_through, 0.95, lane.id).agent >= 0;
     // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
     // starts beside the first lane of the route that has a left lane: routes that begin on a
     // street of one lane each way had no supporter vehicle before. The seed-1 suite's
@@ -730,8 +731,8 @@ class Builder {
     }
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
              "a van in the left lane%s; faster traffic; supporters: %sthe van in the left lane, the RSU",
-             lane.road, zebra.intersection, pair.agent >= 0 ? "; a van and a car ahead of it turn off before that road" : "",
-             pair.agent >= 0 ? "the van ahead, " : "");
+             lane.road, zebra.intersection, pair ? "; a van and a car ahead of it turn off before that road" : "",
+             pair ? "the van ahead, " : "");
   }
 
   // ---- background ----
