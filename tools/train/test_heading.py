@@ -27,7 +27,7 @@ DEFAULT = sp.PROFILES["default"]
 def box_targets(yaw):
     """The 8 regression targets of one vehicle box at (5.1, 1.2) with this yaw."""
     box = np.array([[5.1, 1.2, -0.9, 4.5, 1.9, 1.5, yaw]], np.float32)
-    _, reg, mask = tp.make_targets(DEFAULT, box, np.array([0]))
+    _, reg, mask, _ = tp.make_targets(DEFAULT, box, np.array([0]))
     row, col = np.argwhere(mask[0] > 0)[0]
     return reg[0:8, row, col]
 

@@ -7,7 +7,7 @@
                         [--init WEIGHTS.safetensors [--down-blocks N] [--deep-blocks N]]
     train_perception.py --stage fusion --init WEIGHTS.safetensors --train DIR [--val DIR] --out OUT
                         [--epochs N] [--every K] [--max-latency-frames L] [--pose-noise-m S]
-                        [--pose-noise-deg R] [--fused-decoder] [--resume]
+                        [--pose-noise-deg R] [--fused-decoder] [--hidden-weight W] [--resume]
 
 Data: `s2d sil dataset` directories (docs/sil_dataset.md), read with tools/sil/sil_dataset.py.
 Stage `detector`: one sample per (frame, agent) with --agents all (ego, supporter vehicles,
@@ -44,9 +44,14 @@ every agent is encoded, each supporter's confidence is confidence_map(its own he
 its features and confidence are warped into the ego frame with the ego's reported pose
 (s2d_perception.ego_from_supporter_matrix / warp_to_ego, the C++ affine-warp convention); the
 fused map goes through the fused decoder (the ego's where the model has none). Targets: the
-boxes any agent of frame t sees, in the ego's sensor frame (true pose). Validation is clean (k = 0, no pose noise); once at the start it
-also gives the no-fusion baseline (the ego's features alone through the decoder). The export
-holds the whole model; its metadata and the model card name both stages.
+boxes any agent of frame t sees, in the ego's sensor frame (true pose). With --hidden-weight W
+the training loss terms of the boxes hidden from the ego (the harness's occlusion rule: it hits
+them with < 5 points, another agent with >= 20) count W times, over each box's Gaussian square
+and at its centre cell: they are the few boxes only fusion can find (a tenth of the
+targets in the ego grid of the seed-1 suite's frames) and the ones the collaboration is for. Validation is clean (k = 0,
+no pose noise, unweighted); once at the start it also gives the no-fusion baseline (the ego's
+features alone through the decoder). The export holds the whole model; its metadata and the
+model card name both stages.
 """
 
 import argparse
@@ -104,13 +109,17 @@ def boxes_in_sensor_frame(frame, agent, reference_height, seen=None):
     return out.astype(np.float32), classes[seen].astype(np.int64)
 
 
-def make_targets(profile, boxes, classes):
+def make_targets(profile, boxes, classes, box_weights=None):
+    """Heatmap, regression and centre-mask targets; with `box_weights` (M,) also a map (C, H, W)
+    that weighs each box's loss terms, over its Gaussian's square, by its weight (1 elsewhere;
+    the larger weight where squares overlap), else None."""
     rows, cols = sp.grid_shape(profile)
     cell = profile["cell"]
     heat = np.zeros((len(sp.CLASSES), rows, cols), np.float32)
     reg = np.zeros((sp.BOX_CHANNELS * len(sp.CLASSES), rows, cols), np.float32)
     mask = np.zeros((len(sp.CLASSES), rows, cols), np.float32)
-    for (x, y, z, l, w, h, yaw), cls in zip(boxes, classes):
+    weight = None if box_weights is None else np.ones((len(sp.CLASSES), rows, cols), np.float32)
+    for i, ((x, y, z, l, w, h, yaw), cls) in enumerate(zip(boxes, classes)):
         fx, fy = (x - profile["x_min"]) / cell, (y - profile["y_min"]) / cell
         col, row = int(math.floor(fx)), int(math.floor(fy))
         if not (0 <= col < cols and 0 <= row < rows):
@@ -127,12 +136,15 @@ def make_targets(profile, boxes, classes):
         reg[8 * cls:8 * cls + 8, row, col] = [fx - col - 0.5, fy - row - 0.5, z, math.log(l), math.log(w),
                                                math.log(h), math.sin(2 * yaw), math.cos(2 * yaw)]
         mask[cls, row, col] = 1.0
-    return heat, reg, mask
+        if weight is not None:
+            weight[cls, r0:r1, c0:c1] = np.maximum(weight[cls, r0:r1, c0:c1], box_weights[i])
+    return heat, reg, mask, weight
 
 
-def focal_loss(logits, target, class_weights=None):
+def focal_loss(logits, target, class_weights=None, cell_weights=None):
     """CenterNet's penalty-reduced focal loss, normalised by the number of objects; each class
-    channel's terms scaled by `class_weights` (C,) where given."""
+    channel's terms scaled by `class_weights` (C,) and each cell's by `cell_weights` (B, C, H,
+    W) where given."""
     p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
     pos = target.eq(1).float()
     neg = 1.0 - pos
@@ -141,12 +153,16 @@ def focal_loss(logits, target, class_weights=None):
     terms = pos_loss + neg_loss
     if class_weights is not None:
         terms = terms * class_weights.view(1, -1, 1, 1)
+    if cell_weights is not None:
+        terms = terms * cell_weights
     return terms.sum() / pos.sum().clamp(min=1.0)
 
 
-def box_loss(pred, target, mask):
-    """L1 over the 8 channels of each object's class at its centre cell."""
-    m = mask.repeat_interleave(sp.BOX_CHANNELS, dim=1)
+def box_loss(pred, target, mask, cell_weights=None):
+    """L1 over the 8 channels of each object's class at its centre cell (times the cell's
+    weight where `cell_weights` is given), over the number of objects."""
+    m = mask if cell_weights is None else mask * cell_weights
+    m = m.repeat_interleave(sp.BOX_CHANNELS, dim=1)
     return (torch.abs(pred - target) * m).sum() / mask.sum().clamp(min=1.0)
 
 
@@ -192,14 +208,14 @@ class Samples:
             points = points * np.array([1, -1, 1, 1], np.float32)
             boxes = boxes * np.array([1, -1, 1, 1, 1, 1, -1], np.float32)
         pillars = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
-        heat, reg, mask = make_targets(profile, boxes, classes)
+        heat, reg, mask, _ = make_targets(profile, boxes, classes)
         return (sp.decorate(profile, pillars), pillars, torch.from_numpy(heat), torch.from_numpy(reg),
                 torch.from_numpy(mask))
 
 
-def detection_loss(heat, reg, items, class_weights=None):
-    hm = focal_loss(heat, torch.stack([it[2] for it in items]), class_weights)
-    bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]))
+def detection_loss(heat, reg, items, class_weights=None, cell_weights=None):
+    hm = focal_loss(heat, torch.stack([it[2] for it in items]), class_weights, cell_weights)
+    bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]), cell_weights)
     return hm + REG_WEIGHT * bx, hm, bx
 
 
@@ -245,6 +261,28 @@ def frame_metadata(path):
 # OpenCOOD's communication range of 70 m.
 MAX_SUPPORTERS = 5
 COMMUNICATION_RANGE_M = 70.0
+# The harness's occlusion rule (OcclusionRule in suite.hpp, the evaluator's "occluded" boxes):
+# hidden from the ego = it hits the box with fewer than 5 points and another agent with >= 20.
+EGO_BLIND_POINTS = 5
+OTHER_SEES_POINTS = 20
+
+
+def in_grid(profile, boxes):
+    """(M,) bool: the boxes (M, 7) whose centre lies in the profile's grid (they get targets)."""
+    rows, cols = sp.grid_shape(profile)
+    fx = (boxes[:, 0] - profile["x_min"]) / profile["cell"]
+    fy = (boxes[:, 1] - profile["y_min"]) / profile["cell"]
+    return (fx >= 0) & (fx < cols) & (fy >= 0) & (fy < rows)
+
+
+def hidden_from_ego(frame, seen):
+    """(M,) bool over the boxes `seen` selects: those the occlusion rule calls hidden from the ego."""
+    agents = frame["meta"]["agents"]
+    ego = frame["agent0.visibility"][seen]
+    others = np.zeros_like(ego)
+    for a in range(1, len(agents)):
+        others = np.maximum(others, frame[f"agent{a}.visibility"][seen])
+    return (ego < EGO_BLIND_POINTS) & (others >= OTHER_SEES_POINTS)
 
 
 class FusionSamples:
@@ -253,9 +291,11 @@ class FusionSamples:
     where its sweep of frame t - k lies for k = 0..L (None where frame t - k is of another
     route or lacks the agent's id). Frames are read per step (~10 ms each)."""
 
-    def __init__(self, profile, dirs, max_frames, every, max_latency, max_supporters=MAX_SUPPORTERS):
+    def __init__(self, profile, dirs, max_frames, every, max_latency, max_supporters=MAX_SUPPORTERS,
+                 hidden_weight=1.0):
         self.datasets, self.items, self.sources = [], [], []
         self.max_latency = max_latency
+        self.hidden_weight = hidden_weight
         ref = profile["sensor_height"]
         for di, d in enumerate(dirs):
             data = Dataset(d)
@@ -269,7 +309,7 @@ class FusionSamples:
                     metas[i] = frame_metadata(data.files[i])
                 return metas[i]
 
-            supporters = available = dropped = 0
+            supporters = available = dropped = grid_boxes = hidden_boxes = 0
             for t in tqdm(picked, desc=f"load {os.path.basename(os.path.normpath(d))}", leave=False):
                 frame = data.frame(t)
                 agents = frame["meta"]["agents"]
@@ -277,6 +317,10 @@ class FusionSamples:
                 for a in range(len(agents)):
                     seen |= frame[f"agent{a}.visibility"] >= 1
                 boxes, classes = boxes_in_sensor_frame(frame, 0, ref, seen=seen)
+                hidden = hidden_from_ego(frame, seen)
+                inside = in_grid(profile, boxes)
+                grid_boxes += int(inside.sum())
+                hidden_boxes += int((hidden & inside).sum())
                 ex, ey, _ = frame["agent0.pose_true"]
                 def distance(a):
                     return math.hypot(frame[f"agent{a}.pose_true"][0] - ex, frame[f"agent{a}.pose_true"][1] - ey)
@@ -299,11 +343,12 @@ class FusionSamples:
                     supporters += 1
                     available += sum(o is not None for o in options[1:])
                 self.items.append({"dataset": di, "frame": t, "ego_height": agents[0]["sensor_height"],
-                                   "boxes": boxes, "classes": classes, "supporters": sups})
+                                   "boxes": boxes, "classes": classes, "hidden": hidden, "supporters": sups})
             self.sources.append({"dir": os.path.abspath(d), "seed": data.meta.get("seed"),
                                  "source": data.meta.get("source"), "frames": len(picked), "every": every,
                                  "supporters": supporters, "max_supporters": max_supporters,
                                  "supporters_dropped_as_farther": dropped,
+                                 "boxes_in_ego_grid": grid_boxes, "of_them_hidden_from_ego": hidden_boxes,
                                  "latency_options_available": f"{available} of {supporters * max_latency}"})
 
     def __len__(self):
@@ -344,9 +389,13 @@ class FusionSamples:
             grouped = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
             feats.append(sp.decorate(profile, grouped))
             pillars.append(grouped)
-        heat, reg, mask = make_targets(profile, item["boxes"], item["classes"])
+        box_weights = None
+        if self.hidden_weight != 1.0:
+            box_weights = np.where(item["hidden"], np.float32(self.hidden_weight), np.float32(1.0))
+        heat, reg, mask, weight = make_targets(profile, item["boxes"], item["classes"], box_weights)
         mats = torch.stack(matrices) if matrices else torch.zeros(0, 2, 3)
-        return (feats, pillars, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies)
+        return (feats, pillars, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies,
+                None if weight is None else torch.from_numpy(weight))
 
 
 def fuse(model, items, grad):
@@ -400,7 +449,8 @@ def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augm
             heads.train(training and heads is model.fused_decoder)
             heat, reg = heads(fused)
             heads.eval()
-            loss, hm, bx = detection_loss(heat, reg, items)
+            weights = None if items[0][7] is None else torch.stack([it[7] for it in items])
+            loss, hm, bx = detection_loss(heat, reg, items, cell_weights=weights)
         if training:
             optimiser.zero_grad()
             loss.backward()
@@ -549,12 +599,17 @@ def write_fusion_model_card(out, args, profile, detector, fusion, weights_name):
                  + _started_from_text(detector)
                  + (f" (its note: {detector['note']})" if detector.get("note") else ""))
     earlier = fusion.get("continues")
+
+    def weighed(run):
+        return f", the boxes hidden from the ego weighed {run['hidden_weight']}" if run.get("hidden_weight") else ""
+
     before = (f", continuing the init's fusion layer ({earlier.get('trained')}, {earlier.get('epochs')} epoch(s), seed "
-              f"{earlier.get('seed')}, from {earlier.get('init')})" if earlier else "")
+              f"{earlier.get('seed')}{weighed(earlier)}, from {earlier.get('init')})" if earlier else "")
     second = (f"Stage 2 (fusion): the fusion layer{' and the fused decoder' if args.fused_decoder else ''} trained for {len(history)} epoch(s){before} (Adam lr {fusion['lr']}, batch "
               f"{fusion['batch']}, seed {fusion['seed']}) on {_sources_text(fusion['data']['train'])}; encoder frozen, "
               f"decoder {decoder}; supporters' latency 0..{fusion['augmentation']['max_latency_frames']} frames, "
-              f"pose noise {fusion['augmentation']['pose_noise_m']} m / {fusion['augmentation']['pose_noise_deg']} deg")
+              f"pose noise {fusion['augmentation']['pose_noise_m']} m / {fusion['augmentation']['pose_noise_deg']} deg"
+              f"{weighed(fusion)}")
     card = {
         "model": MODEL,
         "profile": profile,
@@ -698,7 +753,8 @@ def train_fusion(args, profile):
         optimiser.load_state_dict(state["optimiser"])
         history, first_epoch, baseline = state["history"], state["epoch"], state["baseline"]
 
-    train = FusionSamples(profile, args.train, args.max_frames, args.every, args.max_latency_frames, args.max_supporters)
+    train = FusionSamples(profile, args.train, args.max_frames, args.every, args.max_latency_frames, args.max_supporters,
+                          args.hidden_weight)
     val = (FusionSamples(profile, args.val, args.max_frames, args.every, args.max_latency_frames, args.max_supporters)
            if args.val else None)
     if val and not baseline:
@@ -736,7 +792,11 @@ def train_fusion(args, profile):
               "data": {"train": train.sources, "val": val.sources if val else []},
               "targets": "boxes seen by any agent of the frame, in the ego's sensor frame (true pose)",
               "augmentation": augmentation, "fused_decoder": args.fused_decoder,
-              **({"continues": {k: earlier.get(k) for k in ("trained", "epochs", "lr", "seed", "init", "data")}}
+              **({"hidden_weight": args.hidden_weight, "hidden": "training loss terms of the boxes hidden from the "
+                  "ego (it hits < 5 points, another agent >= 20) weighed this much; validation unweighted"}
+                 if args.hidden_weight != 1.0 else {}),
+              **({"continues": {k: earlier.get(k) for k in ("trained", "epochs", "lr", "seed", "hidden_weight", "init", "data")
+                                if k in earlier}}
                  if earlier else {}),
               "val": "clean (k = 0, no pose noise)", "baseline": baseline, "losses": history}
     summary = {k: v for k, v in fusion.items() if k not in ("losses", "baseline")}
@@ -797,6 +857,9 @@ def main():
                     help="fusion stage: the nearest N supporters of a frame (default 5, the C++ fusion's limit)")
     ap.add_argument("--fused-decoder", action="store_true",
                     help="fusion stage: decode the fused map with a decoder of its own, trained with the fusion layer")
+    ap.add_argument("--hidden-weight", type=float, default=1.0, metavar="W",
+                    help="fusion stage: weigh the training loss of the boxes hidden from the ego (it hits them "
+                         "with < 5 points, another agent with >= 20) by W (default 1: unweighted)")
     ap.add_argument("--class-weights", type=class_weights_arg, default=None, metavar="V,B,P",
                     help="detector stage: scale each class's heatmap loss in training (vehicle, bicycle, pedestrian)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
@@ -814,6 +877,9 @@ def main():
         ap.error("--max-latency-frames must be >= 0")
     if args.class_weights and args.stage != "detector":
         ap.error("--class-weights is for --stage detector")
+    if args.hidden_weight != 1.0 and (args.stage != "fusion" or not math.isfinite(args.hidden_weight)
+                                      or args.hidden_weight <= 0):
+        ap.error("--hidden-weight W (W > 0) is for --stage fusion")
     if args.fused_decoder and args.stage != "fusion":
         ap.error("--fused-decoder is for --stage fusion")
 
