@@ -222,14 +222,14 @@ void Expert::update_overtaking(const World& world, const Agent& me, const Obstru
     for (const CorridorBody& b : world.bodies())
       if (b.id == static_cast<std::uint32_t>(overtaking_)) passed = &b;
     const PathPosition pos = passed ? locate_on_path(path_, passed->box) : PathPosition{};
-    if (!passed || pos.s + pos.half_along < -half_length - 4.0) {
-      overtaking_ = -1;
-      lateral_target_ = 0.0;
-      return;
-    }
-    const bool still_ahead = pos.s - pos.half_along > half_length;
-    if (still_ahead && !band_clear(path_, world.bodies(), lateral_target_ - hw - 0.2, lateral_target_ + hw + 0.3, 0.0,
-                                   path_.back().s, me.track_id, static_cast<std::uint32_t>(overtaking_))) {
+    const bool passed_it = !passed || pos.s + pos.half_along < -half_length - 4.0;
+    const bool still_ahead = !passed_it && pos.s - pos.half_along > half_length;
+    const bool way_closed = still_ahead && !band_clear(path_, world.bodies(), lateral_target_ - hw - 0.2,
+                                                       lateral_target_ + hw + 0.3, 0.0, path_.back().s, me.track_id,
+                                                       static_cast<std::uint32_t>(overtaking_));
+    if ((passed_it || way_closed) &&
+        home_lane_free(path_, world.bodies(), -lateral_, hw, me.params.length_m, me.track_id,
+                       static_cast<std::uint32_t>(overtaking_))) {
       overtaking_ = -1;
       lateral_target_ = 0.0;
     }

@@ -11,6 +11,8 @@ namespace {
 // start the path is extended straight (bands that reach behind a road user), beyond the end
 // nothing is known.
 constexpr double kBehindReach = 30.0;
+// How far behind the rear and ahead of the front a return from passing looks for others.
+constexpr double kHomeReach = 3.0;
 
 struct Extent {
   double along = 0.0;
@@ -146,6 +148,12 @@ bool band_clear(std::span<const PathSample> path, std::span<const CorridorBody> 
     if (along && across) return false;
   }
   return true;
+}
+
+bool home_lane_free(std::span<const PathSample> path, std::span<const CorridorBody> bodies, double to_home,
+                    double half_width, double length, std::uint32_t self_id, std::uint32_t passed_id) noexcept {
+  return band_clear(path, bodies, to_home - half_width - 0.3, to_home + half_width + 0.3, -(0.5 * length + kHomeReach),
+                    0.5 * length + kHomeReach, self_id, passed_id);
 }
 
 OvertakePlan plan_overtake(const Obstruction& bicycle, const OvertakeRequest& r) noexcept {

@@ -681,19 +681,21 @@ void World::consider_overtaking(Actor& a, const Obstruction& leader) {
   const Lane& lane = net.lane(l.path.front());
   const double hw = 0.5 * a.size.width;
   if (l.overtaking >= 0) {
-    // Passing: back home once the bicycle is well behind; back off if the way closes first.
+    // Passing: back home once the bicycle is well behind; back off if the way closes first,
+    // but only into a home lane with nobody beside (high_speed_road seed 8: a car that gave up
+    // swung back into the ego level with it). The path runs at the current offset, so the
+    // home band is taken relative to it.
     const CorridorBody* passed = nullptr;
     for (const CorridorBody& b : bodies_)
       if (b.id == static_cast<std::uint32_t>(l.overtaking)) passed = &b;
     const PathPosition pos = passed ? locate_on_path(path_scratch_, passed->box) : PathPosition{};
-    if (!passed || pos.s + pos.half_along < -0.5 * a.size.length - 4.0) {
-      l.overtaking = -1;
-      l.lateral_target = l.home_lateral;
-      return;
-    }
-    const bool still_ahead = pos.s - pos.half_along > 0.5 * a.size.length;
-    if (still_ahead && !band_clear(path_scratch_, bodies_, l.lateral_target - hw - 0.2, l.lateral_target + hw + 0.3, 0.0,
-                                   path_scratch_.back().s, a.track_id, static_cast<std::uint32_t>(l.overtaking))) {
+    const bool passed_it = !passed || pos.s + pos.half_along < -0.5 * a.size.length - 4.0;
+    const bool still_ahead = !passed_it && pos.s - pos.half_along > 0.5 * a.size.length;
+    const bool way_closed = still_ahead && !band_clear(path_scratch_, bodies_, l.lateral_target - hw - 0.2,
+                                                       l.lateral_target + hw + 0.3, 0.0, path_scratch_.back().s,
+                                                       a.track_id, static_cast<std::uint32_t>(l.overtaking));
+    if ((passed_it || way_closed) && home_lane_free(path_scratch_, bodies_, l.home_lateral - l.lateral, hw, a.size.length,
+                                                    a.track_id, static_cast<std::uint32_t>(l.overtaking))) {
       l.overtaking = -1;
       l.lateral_target = l.home_lateral;
     }

@@ -57,6 +57,7 @@ s2d_add_test(sim_unit_tests
     sim/lidar_test.cpp
     sim/localisation_test.cpp
     sim/metrics_test.cpp
+    sim/path_corridor_test.cpp
     sim/render_test.cpp
     sim/road_network_test.cpp
     sim/scenario_test.cpp

@@ -79,6 +79,15 @@ struct PathPosition {
                               double lateral_hi, double s_from, double s_to, std::uint32_t self_id,
                               std::uint32_t ignore_id) noexcept;
 
+// True when a road user `to_home` metres right (-) or left (+) of `path`, `half_width` wide
+// and `length` long (its centre at s = 0), can move back there: nobody but the bicycle it
+// passes (`passed_id`: ahead of it when a pass is given up, which it falls in behind) in that
+// band, from 3 m behind its rear to 3 m ahead of its front. A pass that ends or gives up
+// swings back only then; until then it stays where it is.
+[[nodiscard]] bool home_lane_free(std::span<const PathSample> path, std::span<const CorridorBody> bodies,
+                                  double to_home, double half_width, double length, std::uint32_t self_id,
+                                  std::uint32_t passed_id) noexcept;
+
 // Passing a bicycle: where to ride and which stretch must be free. On a road with a
 // same-direction lane to the left the pass is a move into that lane (watching traffic that
 // comes up behind in it); on a single lane it is a shift left that keeps `clearance` to the
