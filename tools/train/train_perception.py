@@ -47,11 +47,11 @@ fused map goes through the fused decoder (the ego's where the model has none). T
 boxes any agent of frame t sees, in the ego's sensor frame (true pose). With --hidden-weight W
 the training loss terms of the boxes hidden from the ego (the harness's occlusion rule: it hits
 them with < 5 points, another agent with >= 20) count W times, over each box's Gaussian square
-and at its centre cell: they are the few boxes only fusion can find (a tenth of the
-targets in the ego grid of the seed-1 suite's frames) and the ones the collaboration is for. Validation is clean (k = 0,
-no pose noise, unweighted); once at the start it also gives the no-fusion baseline (the ego's
-features alone through the decoder). The export holds the whole model; its metadata and the
-model card name both stages.
+and at its centre cell: they are the few boxes only fusion can find (a tenth of the targets in
+the ego grid of the seed-1 suite's frames) and the ones the collaboration is for. Validation
+is clean (k = 0, no pose noise, unweighted); once at the start it also gives the no-fusion
+baseline (the ego's features alone through the decoder). The export holds the whole model;
+its metadata and the model card name both stages.
 """
 
 import argparse
