@@ -9,9 +9,11 @@
 #      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second,
 #      then 4 grown by the stride-4 stage (lr 1e-3) and 4 more (lr 5e-4);
 #   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
-#      frozen detector, every 6th frame, latency 0-600 ms and pose noise;
+#      frozen detector, every 6th frame, latency 0-600 ms and pose noise, the loss of the
+#      boxes hidden from the ego weighed 4 (--hidden-weight; docs/architecture.md, "Fusion
+#      trained on the evening's scenes");
 #   4. the fused map's own decoder (a copy of the ego's at start), trained with the fusion
-#      layer for 4 epochs more, the ego's decoder frozen;
+#      layer for 4 epochs more, the ego's decoder frozen, the same weight;
 #   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # Measured from nothing on the 2 cores of the Zen 5 host (2026-12-24, with the stride-4
@@ -87,13 +89,13 @@ fi
 fusion="$work/fusion"
 if [ ! -f "$fusion/perception_default.safetensors" ]; then
   $train_fusion --stage fusion --init "$deeper/perception_default.safetensors" --train "$work/train1" --val "$work/val2" \
-    --every 6 --out "$fusion" --epochs 4 --seed 1 \
+    --every 6 --out "$fusion" --epochs 4 --seed 1 --hidden-weight 4 \
     --note "fusion (query projection, feed-forward layer) on the frozen detector" $(resume "$fusion")
 fi
 fused="$work/fused_decoder"
 if [ ! -f "$fused/perception_default.safetensors" ]; then
   $train_fusion --stage fusion --fused-decoder --init "$fusion/perception_default.safetensors" --train "$work/train1" \
-    --val "$work/val2" --every 6 --out "$fused" --epochs 4 --seed 1 \
+    --val "$work/val2" --every 6 --out "$fused" --epochs 4 --seed 1 --hidden-weight 4 \
     --note "the fused map's own decoder (from the ego's) trained with the fusion layer" $(resume "$fused")
 fi
 models="$src/runtime/models"
