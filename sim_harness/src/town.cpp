@@ -450,7 +450,9 @@ class Generator {
           Lane lane;
           lane.id = static_cast<int>(parts_.lanes.size());
           lane.road = road.id;
-          const double off = -(l + 0.5) * spec_.lane_width;  // right of the driving direction
+          // Numbered from the kerb (lane 0 has no right neighbour), so lane 0 lies furthest
+          // right of the centre line.
+          const double off = -(plan.lanes - l - 0.5) * spec_.lane_width;
           lane.points = resample(offset_line(base, [off](double, double) { return off; }), kMaxLaneSpacing);
           lane.width = spec_.lane_width;
           lane.speed_limit = speed;

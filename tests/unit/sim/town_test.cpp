@@ -215,6 +215,15 @@ TEST(Town, MultiLaneArterialsAndCurves) {
       const Lane& kerb = net.lane(road.forward_lanes[0]);
       EXPECT_EQ(kerb.left_neighbour, road.forward_lanes[1]);
       EXPECT_EQ(net.lane(road.forward_lanes[1]).right_neighbour, kerb.id);
+      // Numbered from the kerb in both directions: lane 0 runs 1.5 lane widths from the
+      // centre line, lane 1 half a width (mirrored, passes went into the oncoming lane).
+      for (const std::vector<int>* lanes : {&road.forward_lanes, &road.backward_lanes})
+        for (std::size_t l = 0; l < 2; ++l) {
+          const Lane& lane = net.lane((*lanes)[l]);
+          const double expected = (l == 0 ? 1.5 : 0.5) * lane.width;
+          EXPECT_NEAR(distance_to_polyline(lane.points[lane.points.size() / 2], road.reference), expected, 0.05)
+              << "road " << road.id << " lane " << lane.id;
+        }
     }
     const Lane& lane = net.lane(road.forward_lanes[0]);
     const double turn = std::abs(wrap_angle(lane.headings.back() - lane.headings.front()));
