@@ -16,6 +16,8 @@ constexpr double kPedestrianGap = 4.0;  // IDM standstill gap kept to people, me
 constexpr double kEndOverrun = 10.0;    // the plan runs on this far past the route's end
 constexpr double kPathBehind = 4.0;     // the planned path starts this far behind the footprint centre
 constexpr double kZebraMargin = 1.0;    // waiting short of a zebra, the front stays this far off it
+constexpr double kZebraLookahead = 40.0;  // m: zebras this far ahead of the front are watched
+constexpr double kZebraClearMargin_s = 1.0;  // clear of a zebra this long before a walker gets there
 constexpr double kSlowLeader = 2.5;     // m/s: a leader this slow may stop beyond the next zebra
 constexpr double kLeaderStopDecel = 3.0;  // m/s^2: how it is assumed to come to rest
 
@@ -276,36 +278,61 @@ double Expert::box_stop(const World& world, const Agent& me, const Obstruction& 
     if (!lane.is_connector()) continue;
     const double to_entry = t.lane_start[k] - front;
     if (to_entry <= 0.0 || to_entry > 40.0) return kInf;
-    if (stopping_decel(me.state.speed_m_s, to_entry) > world.arbiter().params().commit_decel) return kInf;
+    // Committed once it cannot stop at the stop line in comfort: braking for the box after
+    // that stood the ego on the zebra before it, where a walker walked into it
+    // (high_speed_road 96).
+    const double to_line = to_entry - world.arbiter().params().stop_line_setback;
+    if (stopping_decel(me.state.speed_m_s, to_line) > world.arbiter().params().commit_decel) return kInf;
     if (leader.gap < to_entry || leader.gap > to_entry + lane.length() + me.params.length_m + 1.0) return kInf;
-    return std::max(0.0, to_entry - world.arbiter().params().stop_line_setback);
+    return std::max(0.0, to_line);
   }
   return kInf;
 }
 
-// Metres from the front to where it waits short of the next zebra, while someone crossing
-// there is yet to pass its part and the road user it follows stops too close beyond it for
-// its body to clear it: walkers keep walking and walk into a car standing on their way
-// (dense_intersection seed 26, the ego queued on a mid-block zebra behind a van). Infinite
-// when it need not wait.
+// Metres from the front to where it waits short of a zebra ahead while someone crossing
+// there is yet to pass its part of it and it would not be clear of the zebra before they get
+// there, or the road user it follows stops too close beyond the zebra for its body to clear
+// it. Walkers on their way keep walking and walk into a car standing on their way: waiting
+// only for a car ahead that stops just beyond (dense_intersection seed 26) left the ego
+// following a slow car onto the zebra as a walker reached its lane (route_13 of the seed-4
+// suite); waiting for everyone on the zebra kept it standing while walkers streamed across
+// from the far kerb (high_speed_road 82). Infinite when it need not wait, or cannot stop in
+// comfort (then the corridor's pedestrian rule is what stops it).
 double Expert::zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const {
-  if (!leader.found || leader.predicted || leader.cls == ActorClass::kPedestrian) return kInf;
-  if (leader.speed_along > kSlowLeader) return kInf;
-  // Where the leader's back comes to rest if it is slowing to a stop: waiting for it to stand
-  // (below 1 m/s, as box_stop does) found the ego already on the zebra (seed 26).
   const double front = me.track.progress + 0.5 * me.params.length_m;
-  const double v_leader = std::max(leader.speed_along, 0.0);
-  const double leader_rear = front + leader.gap + v_leader * v_leader / (2.0 * kLeaderStopDecel);
+  const double leader_rear = rest_of_slow_leader(front, leader);
   for (const ZebraSpan& z : zebras_) {
     if (z.from <= front) continue;  // passed, or already on it: clear it
     const double to_zebra = z.from - front;
-    if (z.from >= leader_rear || to_zebra > 40.0) return kInf;
-    if (leader_rear - z.to >= me.params.length_m + config_.idm.min_gap) return kInf;  // room beyond
-    if (!world.walker_yet_to_pass(z.crossing, z.along, 0.5 * me.params.width_m)) return kInf;
+    if (to_zebra > kZebraLookahead) return kInf;
+    const double arrival = world.walker_arrival_s(z.crossing, z.along, 0.5 * me.params.width_m);
+    if (!std::isfinite(arrival)) continue;
+    const bool no_room = z.from < leader_rear && leader_rear - z.to < me.params.length_m + config_.idm.min_gap;
+    const double clear_after = to_zebra + (z.to - z.from) + me.params.length_m;
+    if (!no_room && arrival > time_to_cover(me.state.speed_m_s, clear_after) + kZebraClearMargin_s) continue;
     if (stopping_decel(me.state.speed_m_s, to_zebra) > world.arbiter().params().commit_decel) return kInf;
     return std::max(0.0, to_zebra - kZebraMargin);
   }
   return kInf;
+}
+
+// Where the back of a slow road user it follows comes to rest, if it is slowing to a stop
+// (waiting for it to stand, below 1 m/s as box_stop does, found the ego already on the
+// zebra: dense_intersection seed 26); -infinity when there is none.
+double Expert::rest_of_slow_leader(double front, const Obstruction& leader) const {
+  if (!leader.found || leader.predicted || leader.cls == ActorClass::kPedestrian) return -kInf;
+  if (leader.speed_along > kSlowLeader) return -kInf;
+  const double v_leader = std::max(leader.speed_along, 0.0);
+  return front + leader.gap + v_leader * v_leader / (2.0 * kLeaderStopDecel);
+}
+
+// Seconds to drive `distance` from `speed`, speeding up at the IDM's a_max to its desired
+// speed: how long it takes to be clear of a zebra.
+double Expert::time_to_cover(double speed, double distance) const {
+  const double a = config_.idm.max_accel, top = std::max(config_.idm.desired_speed, speed);
+  const double ramp_s = (top - speed) / a, ramp_m = speed * ramp_s + 0.5 * a * ramp_s * ramp_s;
+  if (distance >= ramp_m) return ramp_s + (distance - ramp_m) / top;
+  return (-speed + std::sqrt(speed * speed + 2.0 * a * distance)) / a;
 }
 
 VehicleControl Expert::pursue(const Agent& me, double accel) const {

@@ -787,8 +787,10 @@ void World::collect_zebra_walkers() {
       zebra_walkers_.push_back({a.walk.crossing, z.along(a.box.pose.position()), dot(a.velocity, z.u)});
       continue;
     }
-    if (a.behaviour != Behaviour::kScriptedWalker) continue;
-    // Scripted walkers follow their own paths, over a zebra or not: on it is where they are.
+    // Scripted walkers follow their own paths, over a zebra or not: on it is where they are,
+    // once they walk. Before their cue they stand where the scenario put them (the blind
+    // spot's walker behind its truck, which may be at a zebra's end), as a walker at the kerb.
+    if (a.behaviour != Behaviour::kScriptedWalker || a.speed <= 0.0) continue;
     for (const Crossing& c : crossings) {
       const ZebraAxis z = axis_of(c);
       const double along = z.along(a.box.pose.position());
@@ -807,6 +809,19 @@ bool World::walker_yet_to_pass(int crossing, double along, double half_width) co
     if (!past) return true;
   }
   return false;
+}
+
+double World::walker_arrival_s(int crossing, double along, double half_width) const noexcept {
+  const double reach = half_width + kZebraLaneMargin;
+  double first = std::numeric_limits<double>::infinity();
+  for (const ZebraWalker& w : zebra_walkers_) {
+    if (w.crossing != crossing) continue;
+    if (w.speed_along == 0.0) return 0.0;  // yet to pass, as walker_yet_to_pass has it
+    const double to_part = w.speed_along > 0.0 ? (along - reach) - w.along : w.along - (along + reach);
+    if (to_part < -2.0 * reach) continue;  // past it
+    first = std::min(first, std::max(to_part, 0.0) / std::abs(w.speed_along));
+  }
+  return first;
 }
 
 bool World::zebra_clear(int crossing) const {

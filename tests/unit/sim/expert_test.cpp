@@ -181,10 +181,17 @@ struct ZebraQueueRun {
   int contacts = 0;
 };
 
-// The ego comes at 5 m/s to a mid-block zebra; a car stands 1.5 m beyond it, too close for
-// the ego to clear the zebra behind it. With `walker`, someone crosses the zebra from its far
-// end at 0.8 m/s, towards and through the ego's lane.
-ZebraQueueRun queue_at_a_zebra(bool walker) {
+// The ego comes at 5 m/s to a mid-block zebra, 25 m on. With `car_beyond`, a car stands
+// 1.5 m beyond it, too close for the ego to clear the zebra behind it. With a walker's
+// speed, someone sets off at once across the zebra through the ego's lane, from its far end
+// (towards the lane) or its near end (beside the lane).
+struct ZebraApproach {
+  bool car_beyond = false;
+  double walker_speed = 0.0;  // m/s; 0: nobody crosses
+  bool from_near_end = false;
+};
+
+ZebraQueueRun approach_a_zebra(const ZebraApproach& setup) {
   ZebraQueueRun out;
   World w = make_world();
   const RoadNetwork& net = w.network();
@@ -207,24 +214,25 @@ ZebraQueueRun queue_at_a_zebra(bool walker) {
   EXPECT_NEAR(span->to - span->from, site.zebra->width, 0.2);
   EXPECT_NEAR(0.5 * (span->from + span->to), 25.0, 0.3);
 
-  VehicleParams car;
-  const double leader_centre = site.station + 0.5 * site.zebra->width + 1.5 + 0.5 * car.length_m;
-  auto leader_route = net.route_along({site.lane}, leader_centre, net.lane(site.lane).length());
-  if (!leader_route) {
-    ADD_FAILURE() << leader_route.error().message;
-    return out;
+  if (setup.car_beyond) {
+    VehicleParams car;
+    const double leader_centre = site.station + 0.5 * site.zebra->width + 1.5 + 0.5 * car.length_m;
+    auto leader_route = net.route_along({site.lane}, leader_centre, net.lane(site.lane).length());
+    if (!leader_route) {
+      ADD_FAILURE() << leader_route.error().message;
+      return out;
+    }
+    const int leader = w.add_supporter(*leader_route, 0.0, car);  // nobody drives it: it stands
+    const double leader_rear = net.project(site.lane, w.agent(leader).body().pose).station - 0.5 * car.length_m;
+    EXPECT_NEAR(leader_rear - (site.station + 0.5 * site.zebra->width), 1.5, 0.3) << "the car stands 1.5 m beyond the zebra";
   }
-  const int leader = w.add_supporter(*leader_route, 0.0, car);  // nobody drives it: it stands
-  const double leader_rear = net.project(site.lane, w.agent(leader).body().pose).station - 0.5 * car.length_m;
-  EXPECT_NEAR(leader_rear - (site.station + 0.5 * site.zebra->width), 1.5, 0.3) << "the car stands 1.5 m beyond the zebra";
 
   const ZebraAxis axis = axis_of(*site.zebra);
-  if (walker) {
-    // From the end farther from the ego's lane.
-    const bool from_b = span->along < 0.5 * axis.length;
+  if (setup.walker_speed > 0.0) {
+    const bool from_b = (span->along < 0.5 * axis.length) != setup.from_near_end;
     ScriptedWalkerSpawn p;
     p.path = from_b ? std::vector<Vec2>{site.zebra->b, site.zebra->a} : std::vector<Vec2>{site.zebra->a, site.zebra->b};
-    p.speed = 0.8;
+    p.speed = setup.walker_speed;
     p.trigger.agent = -1;
     p.trigger.at_time_s = 0.0;
     w.add_scripted_walker(p);
@@ -247,16 +255,37 @@ ZebraQueueRun queue_at_a_zebra(bool walker) {
 }
 
 TEST(Expert, WaitsShortOfAZebraThatSomeoneCrossesWhenTheQueueLeavesNoRoomBeyondIt) {
-  const ZebraQueueRun crossing = queue_at_a_zebra(true);
+  // Slow enough that the ego, on its own, would be over the zebra before the walker came.
+  const ZebraQueueRun crossing = approach_a_zebra({.car_beyond = true, .walker_speed = 0.3});
   EXPECT_GT(crossing.zebra_clear_decisions, 0);
   EXPECT_LT(crossing.most_front_past_zebra, 0.0) << "its front stayed short of the zebra while the walker was to pass";
   EXPECT_GT(crossing.most_front_past_zebra, -15.0) << "it came up to the zebra";
   EXPECT_EQ(crossing.contacts, 0);
   // Nobody on the zebra: it pulls up behind the car, over the zebra, as a queue does.
-  const ZebraQueueRun empty = queue_at_a_zebra(false);
+  const ZebraQueueRun empty = approach_a_zebra({.car_beyond = true});
   EXPECT_EQ(empty.zebra_clear_decisions, 0);
   EXPECT_GT(empty.final_front_past_zebra, 0.0);
   EXPECT_EQ(empty.contacts, 0);
+}
+
+TEST(Expert, GivesWayToAWalkerOnAZebraWhoGetsToItsLaneBeforeItWouldBeClear) {
+  // No car ahead: setting off beside the ego's lane at 1.4 m/s, the walker is in it well
+  // before the ego, 25 m off at 5 m/s, would have driven over the zebra (about 4 s); it
+  // waits, then goes on.
+  const ZebraQueueRun walker = approach_a_zebra({.walker_speed = 1.4, .from_near_end = true});
+  EXPECT_GT(walker.zebra_clear_decisions, 0);
+  EXPECT_LT(walker.most_front_past_zebra, 0.0) << "its front stayed short of the zebra while the walker was to pass";
+  EXPECT_GT(walker.final_front_past_zebra, 0.0) << "it went on once they had passed";
+  EXPECT_EQ(walker.contacts, 0);
+}
+
+TEST(Expert, DrivesOverAZebraWhoseWalkerGetsToItsLaneOnlyAfterItIsClear) {
+  // At 0.3 m/s from the far end the walker needs over 20 s to reach the ego's lane: waiting
+  // for everyone on a zebra kept the ego standing while walkers streamed across.
+  const ZebraQueueRun walker = approach_a_zebra({.walker_speed = 0.3});
+  EXPECT_EQ(walker.zebra_clear_decisions, 0);
+  EXPECT_GT(walker.final_front_past_zebra, 0.0);
+  EXPECT_EQ(walker.contacts, 0);
 }
 
 }  // namespace

@@ -130,6 +130,36 @@ TEST(World, IdmFollowingInADenseLaneHasNoRearEndCollisions) {
   (void)slowest_at_20;
 }
 
+// A scripted walker put on a zebra (the blind spot's child behind a truck at a zebra's end)
+// stands in nobody's way until their cue: counting them then held every car at that zebra
+// for good (pedestrian_blind_spot seed 27, blocked). Once they walk, the part of the zebra
+// ahead of them is theirs until they have passed it.
+TEST(World, AScriptedWalkerOnAZebraIsInTheWayOnlyOnceTheyWalk) {
+  World w = make_world();
+  const Crossing& c = w.network().crossings().front();
+  const ZebraAxis z = axis_of(c);
+  ASSERT_GT(z.length, 6.0);
+  const double part = 0.5 * z.length, half_width = 1.0, margin = 1.0;  // a lane's middle
+  ScriptedWalkerSpawn ped;
+  ped.path = {c.a + 0.5 * z.u, c.b};  // standing on the zebra by its end a, then across to b
+  ped.speed = 1.5;
+  ped.trigger.agent = -1;
+  ped.trigger.at_time_s = 2.0;
+  w.add_scripted_walker(ped);
+  for (int step = 0; step < 20; ++step) w.step();  // 1 s: still standing
+  EXPECT_FALSE(w.walker_yet_to_pass(c.id, part, half_width));
+  EXPECT_TRUE(std::isinf(w.walker_arrival_s(c.id, part, half_width)));
+  for (int step = 0; step < 30; ++step) w.step();  // walking since t = 2 s
+  ASSERT_TRUE(w.walker_yet_to_pass(c.id, part, half_width));
+  const double gap = part - half_width - margin - z.along(w.actors().back().box.pose.position());
+  ASSERT_GT(gap, 0.0);
+  // Within a 0.05 s step: the world lists who is on a zebra before the walkers move.
+  EXPECT_NEAR(w.walker_arrival_s(c.id, part, half_width), gap / ped.speed, 0.06);
+  for (int step = 0; step < 20 * 10; ++step) w.step();  // at b, off the zebra
+  EXPECT_FALSE(w.walker_yet_to_pass(c.id, part, half_width));
+  EXPECT_TRUE(std::isinf(w.walker_arrival_s(c.id, part, half_width)));
+}
+
 TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {
   const RoadNetwork& net = default_town()->network;
   const RightOfWayParams params;

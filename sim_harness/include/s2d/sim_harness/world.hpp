@@ -238,6 +238,9 @@ class World {
   // it `along` metres from its end a, `half_width` either side (a lane, a vehicle's body): a
   // vehicle standing there would stand in their way (right_of_way.hpp rule 4).
   [[nodiscard]] bool walker_yet_to_pass(int crossing, double along, double half_width) const noexcept;
+  // Seconds until the first of them gets to that part at their pace: 0 for one already in it
+  // (or standing still on the zebra), infinity when nobody is yet to pass.
+  [[nodiscard]] double walker_arrival_s(int crossing, double along, double half_width) const noexcept;
   void set_sensing(const SensingConfig& sensing) noexcept { config_.sensing = sensing; }
 
   // ---- time ----------------------------------------------------------------------------------
