@@ -802,13 +802,7 @@ void World::collect_zebra_walkers() {
 }
 
 bool World::walker_yet_to_pass(int crossing, double along, double half_width) const noexcept {
-  const double reach = half_width + kZebraLaneMargin;
-  for (const ZebraWalker& w : zebra_walkers_) {
-    if (w.crossing != crossing) continue;
-    const bool past = (w.speed_along > 0.0 && w.along > along + reach) || (w.speed_along < 0.0 && w.along < along - reach);
-    if (!past) return true;
-  }
-  return false;
+  return std::isfinite(walker_arrival_s(crossing, along, half_width));
 }
 
 double World::walker_arrival_s(int crossing, double along, double half_width) const noexcept {
@@ -816,9 +810,10 @@ double World::walker_arrival_s(int crossing, double along, double half_width) co
   double first = std::numeric_limits<double>::infinity();
   for (const ZebraWalker& w : zebra_walkers_) {
     if (w.crossing != crossing) continue;
-    if (w.speed_along == 0.0) return 0.0;  // yet to pass, as walker_yet_to_pass has it
+    const bool past = (w.speed_along > 0.0 && w.along > along + reach) || (w.speed_along < 0.0 && w.along < along - reach);
+    if (past) continue;
+    if (w.speed_along == 0.0) return 0.0;  // standing on the zebra: in the way until they go
     const double to_part = w.speed_along > 0.0 ? (along - reach) - w.along : w.along - (along + reach);
-    if (to_part < -2.0 * reach) continue;  // past it
     first = std::min(first, std::max(to_part, 0.0) / std::abs(w.speed_along));
   }
   return first;
