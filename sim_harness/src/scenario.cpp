@@ -367,10 +367,13 @@ class Builder {
 
   // A car of the event `ahead` metres in front of the ego, driving its route at `pace` x the
   // lane limits: hidden behind whatever supporter is between them (the see-through case of V2X).
-  void add_event_car(double ahead, double pace, int leave_before = -1) {
+  // Returns where it starts in metres along the ego's route (past an intersection that `ahead`
+  // falls in), or -1 when it cannot start there.
+  double add_event_car(double ahead, double pace, int leave_before = -1) {
     constexpr double kHalfCar = 2.4;
-    const Route route = route_from_ahead(ahead, kHalfCar, "event_car", leave_before).route;
-    if (route.lanes.empty()) return;
+    const AheadOnRoute at = route_from_ahead(ahead, kHalfCar, "event_car", leave_before);
+    const Route& route = at.route;
+    if (route.lanes.empty()) return -1.0;
     VehicleSpawn v;
     v.at = {route.lanes.front(), route.start.station};
     v.path = route.lanes;
@@ -379,14 +382,17 @@ class Builder {
     v.event = true;
     sc_.events.push_back(w_.add_vehicle(v));
     keep_clear(net_.point_at(v.at.lane, v.at.station), 10.0);
+    return at.along;
   }
 
-  // A van 12-16 m ahead of the ego with a car 11-14 m ahead of it, both driving the ego's
-  // route (up to the intersection before `leave_before`, when given): the van hides the car
-  // from the ego and sees it, V2X's see-through case.
-  Leader add_van_with_car_ahead(Rng& r, double car_pace, int leave_before = -1) {
+  // A van 12-16 m ahead of the ego with `cars` cars ahead of it, each 11-14 m ahead of the
+  // one behind, all driving the ego's route (up to the intersection before `leave_before`,
+  // when given): the van hides the traffic in front of it from the ego and sees it, V2X's
+  // see-through case (docs/architecture.md, "Two cars ahead of the van").
+  Leader add_van_with_cars_ahead(Rng& r, double car_pace, int cars, int leave_before = -1) {
     const Leader van = add_leader(12.0 + r.uniform(0.0, 4.0), van_params(), leave_before);
-    if (van.agent >= 0) add_event_car(van.along + 11.0 + r.uniform(0.0, 3.0), car_pace, leave_before);
+    double behind = van.agent >= 0 ? van.along : -1.0;
+    for (int k = 0; k < cars && behind >= 0.0; ++k) behind = add_event_car(behind + 11.0 + r.uniform(0.0, 3.0), car_pace, leave_before);
     return van;
   }
 
@@ -462,12 +468,12 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     add_event_walker({wait, step_out, across}, speed, step_out, kTriggerMargin, child, -1, lead);
-    // A van with a car ahead of it that turn off at the intersection before the truck's
-    // street: the van hides the car from the ego on the way, and the ego still comes to the
+    // A van with two cars ahead of it that turn off at the intersection before the truck's
+    // street: the van hides the cars from the ego on the way, and the ego still comes to the
     // truck on its own. The car ahead that passes the gap first then starts farther ahead,
     // clear of them.
     Rng see_through = r.stream("see_through");
-    const Leader van = add_van_with_car_ahead(see_through, 0.95, lane.id);
+    const Leader van = add_van_with_cars_ahead(see_through, 0.95, 2, lane.id);
     add_leader(van.agent >= 0 ? 42.0 : 35.0);
     // An oncoming car that is level with the gap about when the pedestrian steps out.
     const auto& oncoming = oncoming_lanes(net_, lane);
@@ -496,7 +502,7 @@ class Builder {
     describe("%s: %s steps out from behind a %.1f m truck parked on road %d (lane %d)%s; supporters: %sa car ahead, an "
              "oncoming car",
              "pedestrian_blind_spot", child ? "a child" : "a pedestrian", truck_length, lane.road, lane.id,
-             pair ? ", a van and a car ahead of it turn off before that street" : "", pair ? "the van, " : "");
+             pair ? ", a van and two cars ahead of it turn off before that street" : "", pair ? "the van, " : "");
   }
 
   void build_crossing(const Site& site) {
@@ -550,11 +556,11 @@ class Builder {
     Chain ch = chain_around(net_, approach.id, approach.length(), 80.0 + r.uniform(0.0, 40.0), 140.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach.id));
-    // The car ahead is slower than the van, which then follows it closely: the seed-1 suite's
+    // The cars ahead are slower than the van, which then follows them closely: the seed-1 suite's
     // pedestrian_crossing share of actors hidden and seen by a supporter went 0.088 -> 0.194
     // with it; at the drawn pace (0.85-1.05) it pulled away later in the approach and showed
     // itself (0.160).
-    const Leader van = add_van_with_car_ahead(r, 0.75);
+    const Leader van = add_van_with_cars_ahead(r, 0.75, 2);
     for (int k = 0; k < group; ++k) {
       // In single file on the footway, side by side on the zebra.
       std::vector<Vec2> p = path;
@@ -571,7 +577,7 @@ class Builder {
       add_supporter(forward_route(net_, lane, station, 400.0, r, true));
     }
     describe("pedestrian_crossing: %d pedestrian%s round the corner onto the zebra of intersection %d in front of "
-             "the van ahead of the ego, a car ahead of the van; supporters: the van, the intersection's RSU, a car on the "
+             "the van ahead of the ego, two cars ahead of the van; supporters: the van, the intersection's RSU, a car on the "
              "cross road",
              group, group > 1 ? "s come" : " comes", x.id);
   }
@@ -630,12 +636,14 @@ class Builder {
     Chain ch = chain_around(net_, turn.id, 0.0, 70.0 + r.uniform(0.0, 30.0), 130.0 + r.uniform(0.0, 60.0), r);
     if (!set_route(ch)) return;
     protect(route_until(approach));
-    // The ego queued behind a van, a car ahead of it, all three turning left: the van hides
-    // the car and much of the box from the ego. Dense seeds 1-60: the share of actors hidden
-    // and seen by a supporter 0.032 -> 0.173, two routes blocked either way (a car at 0.75 x
-    // the limits, as the crossing's: four, the three coming later to a fuller box).
+    // The ego queued behind a van and a car ahead of it, all three turning left: the van hides
+    // the car and much of the box from the ego. Over dense seeds 1-60: the share of actors
+    // hidden and seen by a supporter 0.032 -> 0.173, two routes blocked either way (a car at
+    // 0.75 x the limits, as the crossing's: four, the three coming later to a fuller box). Two
+    // cars, as on the other kinds, left three of dense seeds 1-100 blocked against one: four
+    // vehicles in the queue for gaps in the cross traffic.
     Rng see_through = r.stream("see_through");
-    const bool pair = add_van_with_car_ahead(see_through, 0.95).agent >= 0;
+    const bool pair = add_van_with_cars_ahead(see_through, 0.95, 1).agent >= 0;
     Vec2 in_dir;
     for (const IntersectionArm& a : x.arms)
       if (std::find(a.incoming.begin(), a.incoming.end(), approach) != a.incoming.end()) in_dir = a.direction;
@@ -679,12 +687,12 @@ class Builder {
     if (!set_route(ch)) return;
     protect(route_until(lane.id));
     fast_arterials_ = true;
-    // A van with a car ahead of it in the ego's lane that turn off at the intersection before
+    // A van with two cars ahead of it in the ego's lane that turn off at the intersection before
     // the site's street: hidden from the ego on the way, and gone before the zebra, where the
     // ego meets the pedestrian on its own (a van that stays takes that from it: it stops for
     // the pedestrian and the ego waits behind).
     Rng see_through = r.stream("see_through");
-    const bool pair = add_van_with_car_ahead(see_through, 0.95, lane.id).agent >= 0;
+    const bool pair = add_van_with_cars_ahead(see_through, 0.95, 2, lane.id).agent >= 0;
     // A van in the left lane, a little ahead: it stops for the pedestrian and hides them. It
     // starts beside the first lane of the route that has a left lane: routes that begin on a
     // street of one lane each way had no supporter vehicle before. The seed-1 suite's
@@ -731,7 +739,7 @@ class Builder {
     }
     describe("high_speed_road: a pedestrian crosses arterial road %d from the far side at intersection %d, in front of "
              "a van in the left lane%s; faster traffic; supporters: %sthe van in the left lane, the RSU",
-             lane.road, zebra.intersection, pair ? "; a van and a car ahead of it turn off before that road" : "",
+             lane.road, zebra.intersection, pair ? "; a van and two cars ahead of it turn off before that road" : "",
              pair ? "the van ahead, " : "");
   }
 

@@ -675,7 +675,22 @@ double World::box_blocked_stop(const Actor& a, const Obstruction& leader) const 
   return std::max(0.0, to_entry - config_.traffic.right_of_way.stop_line_setback);
 }
 
-void World::consider_overtaking(Actor& a, const Obstruction& leader) {
+// Whether the road user it would follow in its home lane leaves it room to move back there:
+// the IDM would not brake harder than in comfort for it. The band beside it alone let a car
+// that had passed a bicycle swing back at 12 m/s 20 m behind the ego standing at a zebra in
+// that lane, too late to stop (route_19 of the seed-6 suite).
+bool World::room_to_follow_at_home(const Actor& a, const CorridorQuery& q) {
+  const LaneFollowerState& l = a.lane;
+  const double look = path_scratch_.empty() ? 35.0 : path_scratch_.back().s;
+  sample_lane_path(network(), l.path, l.station, l.home_lateral, look, kPathSpacing, long_path_scratch_);
+  const Obstruction ahead = find_obstruction(long_path_scratch_, bodies_, q);
+  if (!ahead.found || ahead.predicted || ahead.id == static_cast<std::uint32_t>(l.overtaking)) return true;
+  IdmParams p = l.idm;
+  p.desired_speed = std::max(a.speed, 0.5);  // the braking term alone
+  return idm_acceleration(p, a.speed, ahead.gap, ahead.speed_along) > -p.comfort_decel;
+}
+
+void World::consider_overtaking(Actor& a, const Obstruction& leader, const CorridorQuery& q) {
   LaneFollowerState& l = a.lane;
   const RoadNetwork& net = network();
   const Lane& lane = net.lane(l.path.front());
@@ -694,8 +709,10 @@ void World::consider_overtaking(Actor& a, const Obstruction& leader) {
     const bool way_closed = still_ahead && !band_clear(path_scratch_, bodies_, l.lateral_target - hw - 0.2,
                                                        l.lateral_target + hw + 0.3, 0.0, path_scratch_.back().s,
                                                        a.track_id, static_cast<std::uint32_t>(l.overtaking));
-    if ((passed_it || way_closed) && home_lane_free(path_scratch_, bodies_, l.home_lateral - l.lateral, hw, a.size.length,
-                                                    a.track_id, static_cast<std::uint32_t>(l.overtaking))) {
+    if ((passed_it || way_closed) &&
+        home_lane_free(path_scratch_, bodies_, l.home_lateral - l.lateral, hw, a.size.length, a.track_id,
+                       static_cast<std::uint32_t>(l.overtaking)) &&
+        room_to_follow_at_home(a, q)) {
       l.overtaking = -1;
       l.lateral_target = l.home_lateral;
     }
@@ -749,7 +766,7 @@ void World::update_lane_follower(std::size_t i, double dt) {
   const int part = participant_of_actor_[i];
   if (part >= 0 && decisions_[idx(part)].yield) stop_at(decisions_[idx(part)].stop_distance);
   stop_at(box_blocked_stop(a, leader));
-  if (a.cls == ActorClass::kVehicle) consider_overtaking(a, leader);
+  if (a.cls == ActorClass::kVehicle) consider_overtaking(a, leader, q);
 
   const double v_next = std::max(0.0, v + acc * dt);
   const double travelled = 0.5 * (v + v_next) * dt;

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 #include <numbers>
+#include <string>
 #include <vector>
 
 namespace s2d::sim {
@@ -158,6 +159,46 @@ TEST(World, AScriptedWalkerOnAZebraIsInTheWayOnlyOnceTheyWalk) {
   for (int step = 0; step < 20 * 10; ++step) w.step();  // at b, off the zebra
   EXPECT_FALSE(w.walker_yet_to_pass(c.id, part, half_width));
   EXPECT_TRUE(std::isinf(w.walker_arrival_s(c.id, part, half_width)));
+}
+
+// A straight road lane with a same-direction lane on its left and room for a pass, or -1.
+int straight_lane_with_a_left_lane(const RoadNetwork& net, double min_length) {
+  for (const Lane& l : net.lanes()) {
+    if (l.is_connector() || l.left_neighbour < 0 || l.length() < min_length) continue;
+    if (norm(l.points.back() - l.points.front()) > l.length() - 0.5) return l.id;
+  }
+  return -1;
+}
+
+TEST(World, ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane) {
+  World w = make_world();
+  const RoadNetwork& net = w.network();
+  const int lane = straight_lane_with_a_left_lane(net, 60.0);
+  ASSERT_GE(lane, 0) << "no straight lane with a left lane in the town";
+  BicycleSpawn bike;
+  bike.at = {lane, 13.0};
+  bike.speed = bike.desired_speed = 3.0;
+  bike.path = {lane};
+  w.add_bicycle(bike);
+  VehicleSpawn car;
+  car.at = {lane, 3.0};
+  car.speed = 10.0;
+  car.speed_factor = 12.0 / net.lane(lane).speed_limit;
+  car.path = {lane};
+  w.add_vehicle(car);
+  // Standing in the car's lane 38 m beyond the bicycle: the bicycle passed at 12 m/s, the
+  // stander is some 15 m ahead of the car, too close to swing back in front of.
+  auto route = net.route_along({lane}, 51.0, net.lane(lane).length() - 1.0);
+  ASSERT_TRUE(route) << route.error().message;
+  const int stander = w.add_ego(*route, 0.0);
+  std::string overlaps;
+  for (int step = 0; step < 20 * 8; ++step) {
+    w.set_control(stander, VehicleControl{0.0, 0.0, 1.0});
+    w.step();
+    overlapping_pairs(w, &overlaps);
+  }
+  EXPECT_GE(w.counters().overtakes_started, 1u) << "the car passed the bicycle";
+  EXPECT_EQ(overlaps, "");
 }
 
 TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {

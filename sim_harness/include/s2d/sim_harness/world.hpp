@@ -316,7 +316,8 @@ class World {
   void place_on_lane(Actor& a) const;
   [[nodiscard]] double advisory_speed(const Actor& a) const;
   [[nodiscard]] double box_blocked_stop(const Actor& a, const Obstruction& leader) const;
-  void consider_overtaking(Actor& a, const Obstruction& leader);
+  void consider_overtaking(Actor& a, const Obstruction& leader, const CorridorQuery& q);
+  [[nodiscard]] bool room_to_follow_at_home(const Actor& a, const CorridorQuery& q);
   // walkers
   [[nodiscard]] bool zebra_clear(int crossing) const;
   // The zebra before a connector, and where its approach lane meets it (along the zebra).
