@@ -186,8 +186,8 @@ TEST(World, ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane) {
   car.speed_factor = 12.0 / net.lane(lane).speed_limit;
   car.path = {lane};
   w.add_vehicle(car);
-  // Standing in the car's lane 38 m beyond the bicycle: the bicycle passed at 12 m/s, the
-  // stander is some 15 m ahead of the car, too close to swing back in front of.
+  // Someone stands in the car's lane 38 m beyond the bicycle: when the car, at 12 m/s, has
+  // passed the bicycle, they are some 15 m ahead of it, too close to swing back in front of.
   auto route = net.route_along({lane}, 51.0, net.lane(lane).length() - 1.0);
   ASSERT_TRUE(route) << route.error().message;
   const int stander = w.add_ego(*route, 0.0);
