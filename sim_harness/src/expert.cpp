@@ -328,7 +328,7 @@ double Expert::rest_of_slow_leader(double front, const Obstruction& leader) cons
 
 // Seconds until the front can be `distance` ahead: as time_to_cover, and no sooner than the
 // road user it follows, going on at its speed, lets it there at the IDM's gap at that speed
-// (s0 + v T). Speeding up to its desired speed alone, the ego following a car slowly into a
+// (s0 + v T). Speeding up to its desired speed alone, the ego following a van slowly into a
 // turn beyond a zebra counted itself clear of it 1 s before a walker got there, was not, and
 // stood on it when the walker came into its way; the walker walked into it (high_speed_road
 // 71, with two cars ahead of the van).
