@@ -217,7 +217,19 @@ double Expert::plan_accel(double speed, double front, double leader_s, double le
 
 // ---- decisions -----------------------------------------------------------------------------
 
-void Expert::update_overtaking(const World& world, const Agent& me, const Obstruction& leader) {
+// room_to_follow on its route, as far ahead as its path goes: the lane it moves back to.
+bool Expert::room_to_follow_on_route(const World& world, const Agent& me, const CorridorQuery& query) {
+  const RouteTrack& t = me.track;
+  long_path_.clear();
+  for (double s = 0.0; s <= path_.back().s && t.progress + s <= t.route.length; s += 1.0) {
+    const double h = t.heading_at(t.progress + s);
+    long_path_.push_back({t.point_at(t.progress + s), {std::cos(h), std::sin(h)}, s});
+  }
+  return room_to_follow(find_obstruction(long_path_, world.bodies(), query), config_.idm, me.state.speed_m_s,
+                        static_cast<std::uint32_t>(overtaking_));
+}
+
+void Expert::update_overtaking(const World& world, const Agent& me, const Obstruction& leader, const CorridorQuery& query) {
   const double hw = 0.5 * me.params.width_m, half_length = 0.5 * me.params.length_m;
   if (overtaking_ >= 0) {
     const CorridorBody* passed = nullptr;
@@ -231,7 +243,8 @@ void Expert::update_overtaking(const World& world, const Agent& me, const Obstru
                                                        static_cast<std::uint32_t>(overtaking_));
     if ((passed_it || way_closed) &&
         home_lane_free(path_, world.bodies(), -lateral_, hw, me.params.length_m, me.track_id,
-                       static_cast<std::uint32_t>(overtaking_))) {
+                       static_cast<std::uint32_t>(overtaking_)) &&
+        room_to_follow_on_route(world, me, query)) {
       overtaking_ = -1;
       lateral_target_ = 0.0;
     }
@@ -400,7 +413,7 @@ ExpertOutput Expert::drive(const World& world) {
   q.own_length = me.params.length_m;
   q.horizon_s = config_.horizon_s;
   const Obstruction leader = find_obstruction(path_, world.bodies(), q);
-  update_overtaking(world, me, leader);
+  update_overtaking(world, me, leader, q);
 
   // What stops it: the right of way, a blocked box, the end of the plan past the route.
   const RightOfWay& rw = world.right_of_way(agent_);

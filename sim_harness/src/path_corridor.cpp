@@ -156,6 +156,12 @@ bool home_lane_free(std::span<const PathSample> path, std::span<const CorridorBo
                     0.5 * length + kHomeReach, self_id, passed_id);
 }
 
+bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::uint32_t passed_id) noexcept {
+  if (!ahead.found || ahead.predicted || ahead.id == passed_id) return true;
+  idm.desired_speed = std::max(speed, 0.5);  // the braking term alone
+  return idm_acceleration(idm, speed, ahead.gap, ahead.speed_along) > -idm.comfort_decel;
+}
+
 OvertakePlan plan_overtake(const Obstruction& bicycle, const OvertakeRequest& r) noexcept {
   OvertakePlan plan;
   const double relative = r.free_speed - std::max(bicycle.speed_along, 0.0);

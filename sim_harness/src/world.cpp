@@ -675,19 +675,12 @@ double World::box_blocked_stop(const Actor& a, const Obstruction& leader) const 
   return std::max(0.0, to_entry - config_.traffic.right_of_way.stop_line_setback);
 }
 
-// Whether the road user it would follow in its home lane leaves it room to move back there:
-// the IDM would not brake harder than in comfort for it. The band beside it alone let a car
-// that had passed a bicycle swing back at 12 m/s 20 m behind the ego standing at a zebra in
-// that lane, too late to stop (route_19 of the seed-6 suite).
+// room_to_follow on its home lane's path.
 bool World::room_to_follow_at_home(const Actor& a, const CorridorQuery& q) {
   const LaneFollowerState& l = a.lane;
   const double look = path_scratch_.empty() ? 35.0 : path_scratch_.back().s;
   sample_lane_path(network(), l.path, l.station, l.home_lateral, look, kPathSpacing, long_path_scratch_);
-  const Obstruction ahead = find_obstruction(long_path_scratch_, bodies_, q);
-  if (!ahead.found || ahead.predicted || ahead.id == static_cast<std::uint32_t>(l.overtaking)) return true;
-  IdmParams p = l.idm;
-  p.desired_speed = std::max(a.speed, 0.5);  // the braking term alone
-  return idm_acceleration(p, a.speed, ahead.gap, ahead.speed_along) > -p.comfort_decel;
+  return room_to_follow(find_obstruction(long_path_scratch_, bodies_, q), l.idm, a.speed, static_cast<std::uint32_t>(l.overtaking));
 }
 
 void World::consider_overtaking(Actor& a, const Obstruction& leader, const CorridorQuery& q) {

@@ -10,6 +10,7 @@
 
 #include "s2d/sim_harness/metrics.hpp"
 #include "s2d/sim_harness/world.hpp"
+#include "lanes_for_tests.hpp"
 
 namespace s2d::sim {
 namespace {
@@ -286,6 +287,56 @@ TEST(Expert, DrivesOverAZebraWhoseWalkerGetsToItsLaneOnlyAfterItIsClear) {
   EXPECT_EQ(walker.zebra_clear_decisions, 0);
   EXPECT_GT(walker.final_front_past_zebra, 0.0);
   EXPECT_EQ(walker.contacts, 0);
+}
+
+// The expert's own pass, as World.ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane
+// the background's: back in its lane only when whoever it would follow there leaves it room to
+// brake in comfort; the band beside it alone would swing it back close behind a car standing
+// ahead in that lane.
+TEST(Expert, StaysOutAfterPassingABicycleWhileACarStandsAheadInItsLane) {
+  World w = make_world();
+  const RoadNetwork& net = w.network();
+  const int lane = testing::straight_lane_with_a_left_lane(net, 60.0);
+  ASSERT_GE(lane, 0) << "no straight lane with a left lane in the town";
+  // On through the intersection at its end, so that the route does not end with the pass.
+  std::vector<int> lanes{lane};
+  for (int s : net.lane(lane).successors)
+    if (net.lane(s).movement == Movement::kStraight && !net.lane(s).successors.empty()) {
+      lanes.push_back(s);
+      lanes.push_back(net.lane(s).successors.front());
+      break;
+    }
+  ASSERT_EQ(lanes.size(), 3u) << "no way straight on";
+  BicycleSpawn bike;
+  bike.at = {lane, 16.0};
+  bike.speed = bike.desired_speed = 3.0;
+  bike.path = lanes;
+  w.add_bicycle(bike);
+  // The car stands in the ego's lane about 10 m ahead of where the ego has passed the bicycle.
+  auto mine = net.route_along(lanes, 3.0, net.lane(lanes.back()).length() - 1.0);
+  auto theirs = net.route_along({lane}, 51.0, net.lane(lane).length() - 1.0);
+  ASSERT_TRUE(mine && theirs);
+  const int ego = w.add_ego(*mine, 6.0);
+  const int stander = w.add_supporter(*theirs, 0.0);
+  Expert expert(w, ego, ExpertConfig{}, Rng(7));
+  RouteMonitor monitor(w.agent(ego).track.route.polyline, RouteRules::v2xverse());
+  int overtaking = 0, contacts = 0;
+  double hardest_brake = 0.0;
+  while (!monitor.ended() && w.time_s() < 30.0) {
+    if (w.steps() % 2 == 0) {
+      const ExpertOutput plan = expert.drive(w);
+      w.set_control(ego, plan.control);
+      overtaking += plan.reason == ExpertReason::kOvertake ? 1 : 0;
+      if (overtaking > 0) hardest_brake = std::max(hardest_brake, -plan.acceleration);
+    }
+    w.set_control(stander, VehicleControl{0.0, 0.0, 1.0});
+    w.step();
+    monitor.tick(w.ego_sample(ego));
+    for (const Contact& c : w.contacts()) contacts += c.agent == ego ? 1 : 0;
+  }
+  EXPECT_GT(overtaking, 0) << "it passed the bicycle";
+  EXPECT_EQ(contacts, 0);
+  EXPECT_LE(hardest_brake, ExpertConfig{}.idm.comfort_decel) << "from the pass on, it never braked harder than in comfort";
 }
 
 }  // namespace

@@ -10,8 +10,12 @@
 #include <string>
 #include <vector>
 
+#include "lanes_for_tests.hpp"
+
 namespace s2d::sim {
 namespace {
+
+using testing::straight_lane_with_a_left_lane;
 
 constexpr double kPi = std::numbers::pi;
 
@@ -159,15 +163,6 @@ TEST(World, AScriptedWalkerOnAZebraIsInTheWayOnlyOnceTheyWalk) {
   for (int step = 0; step < 20 * 10; ++step) w.step();  // at b, off the zebra
   EXPECT_FALSE(w.walker_yet_to_pass(c.id, part, half_width));
   EXPECT_TRUE(std::isinf(w.walker_arrival_s(c.id, part, half_width)));
-}
-
-// A straight road lane with a same-direction lane on its left and room for a pass, or -1.
-int straight_lane_with_a_left_lane(const RoadNetwork& net, double min_length) {
-  for (const Lane& l : net.lanes()) {
-    if (l.is_connector() || l.left_neighbour < 0 || l.length() < min_length) continue;
-    if (norm(l.points.back() - l.points.front()) > l.length() - 0.5) return l.id;
-  }
-  return -1;
 }
 
 TEST(World, ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane) {

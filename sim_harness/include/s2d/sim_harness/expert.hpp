@@ -124,7 +124,8 @@ class Expert {
   [[nodiscard]] double allowed_speed(double front) const noexcept;
   [[nodiscard]] double plan_accel(double speed, double front, double leader_s, double leader_speed, bool pedestrian,
                                   double stop_s) const noexcept;
-  void update_overtaking(const World& world, const Agent& me, const Obstruction& leader);
+  void update_overtaking(const World& world, const Agent& me, const Obstruction& leader, const CorridorQuery& query);
+  [[nodiscard]] bool room_to_follow_on_route(const World& world, const Agent& me, const CorridorQuery& query);
   [[nodiscard]] double box_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] double zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] double rest_of_slow_leader(double front, const Obstruction& leader) const;

@@ -16,6 +16,7 @@
 #include "s2d/sim_harness/actors.hpp"
 #include "s2d/sim_harness/geometry.hpp"
 #include "s2d/sim_harness/road_network.hpp"
+#include "s2d/sim_harness/traffic_models.hpp"
 
 namespace s2d::sim {
 
@@ -87,6 +88,14 @@ struct PathPosition {
 [[nodiscard]] bool home_lane_free(std::span<const PathSample> path, std::span<const CorridorBody> bodies,
                                   double to_home, double half_width, double length, std::uint32_t self_id,
                                   std::uint32_t passed_id) noexcept;
+
+// True when `ahead`, the road user a vehicle at `speed` would follow once back in its home lane
+// (found on that lane's path), leaves it room to move back: its IDM (`idm`) would brake no
+// harder for it than in comfort. The road user it passes (`passed_id`) and predicted entries
+// do not count. The band beside it alone let a car that had passed a bicycle swing back at
+// 12 m/s 20 m behind the ego standing at a zebra in that lane, too late to stop (route_19 of
+// the seed-6 suite).
+[[nodiscard]] bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::uint32_t passed_id) noexcept;
 
 // Passing a bicycle: where to ride and which stretch must be free. On a road with a
 // same-direction lane to the left the pass is a move into that lane (watching traffic that
