@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Trains perception weights (runtime/models/perception_default.safetensors) from nothing but
-# the SIL harness, with the steps that made the committed ones (those continued earlier runs
-# at two of the steps and score higher than a run from nothing: README, "Training and
-# evaluating the perception model"):
+# the SIL harness, with the steps that made the committed ones (those trained the first and
+# last detector steps longer, continued earlier runs at several steps and score higher than a
+# run from nothing: README, "Training and evaluating the perception model"):
 #   1. datasets: the route suite of seed 1 (training) and of seed 2 (held out), a frame
 #      every 0.2 s (consecutive frames give the fusion stage its latency augmentation);
 #   2. the detector on every agent's sweeps (ego, supporter vehicles, RSUs), every 10th frame:
-#      12 epochs with one extra block at stride 2, then 3 more grown by the profile's second,
-#      then 4 grown by the stride-4 stage (lr 1e-3) and 4 more (lr 5e-4);
+#      9 epochs with one extra block at stride 2, then 3 more grown by the profile's second,
+#      then 4 grown by the stride-4 stage (lr 1e-3) and 3 more (lr 5e-4);
 #   3. the fusion layer (the attention's query projection and the feed-forward layer) on the
 #      frozen detector, every 6th frame, latency 0-600 ms and pose noise, the loss of the
 #      boxes hidden from the ego weighed 4 (--hidden-weight; docs/architecture.md, "Fusion
@@ -16,16 +16,14 @@
 #      layer for 4 epochs more, the ego's decoder frozen, the same weight;
 #   5. the result and its model card copied into runtime/models/, and the card given the AP of
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
-# Measured from nothing on the 2 cores of the Zen 5 host (2026-12-24, with the stride-4
-# stage): 49.5 minutes in all, training alone 44.8 (datasets 1.0, detector 16.9 + 4.5 for
-# the grown 3 epochs + 6.7 + 6.6 for the stride-4 steps, fusion 5.2, fused decoder 5.1,
-# evaluation 3.6); that run predates the heading's coding as an axis (sin 2yaw, cos 2yaw, the
-# same day). The afternoon's run from nothing, with that coding and the see-through scenes,
-# took 67.9 minutes, 62.2 of them training (datasets 1.2, detector 24.2 + 5.9 + 9.5 + 9.2,
-# fusion 6.7, fused decoder 6.7, evaluation 4.4): the first 12 detector epochs took 24.2
-# minutes against 16.9 in the morning, the host about 1.4x slower then. On a
-# slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the mirror's faster
-# training forms) a detector epoch took 9.6 minutes with the grown backbone
+# Measured from nothing on the 2 cores of the Zen 5 host (2026-12-25, 650087d): 59.4 minutes
+# in all, training 54.8 (datasets 1.1, detector 17.0 + 6.1 + 9.3 + 7.0, fusion 7.0, fused
+# decoder 7.1), evaluation 4.6. The detector's first and last steps were 12 and 4 epochs
+# before; that recipe took 67.9 minutes (62.2 training) on 2026-12-24 on a host about as fast
+# as today's (a detector epoch 2.0 minutes against 1.9), and 49.5 (44.8) that morning, when
+# it ran about 1.4x faster. The 60 minutes hold on today's host with 5 to spare, not on a
+# slower one. On a slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the
+# mirror's faster training forms) a detector epoch took 9.6 minutes with the grown backbone
 # and a fusion epoch 4.9, so the recipe of that day took about 3 hours there. Every stage
 # checkpoints every epoch, and running this again continues where it stopped (datasets and
 # stages already written are kept).
@@ -58,12 +56,12 @@ dataset train1 1 2500
 dataset val2 2 600
 
 resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
-# The detector in two steps, as the committed weights were made: 12 epochs with one extra
+# The detector in two steps, as the committed weights were made: 9 epochs with one extra
 # stride-2 block, then grown by the profile's second one (starting as the identity, so the
 # grown detector starts where the first left off) and trained on for 3 epochs.
 shallow="$work/detector_blocks1"
 if [ ! -f "$shallow/perception_default.safetensors" ]; then
-  $train_detector --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 12 --batch 4 --lr 2e-3 \
+  $train_detector --train "$work/train1" --val "$work/val2" --every 10 --out "$shallow" --epochs 9 --batch 4 --lr 2e-3 \
     --seed 1 --down-blocks 1 --deep-blocks 0 --note "ego detector, every agent's sweeps" $(resume "$shallow")
 fi
 detector="$work/detector"
@@ -83,7 +81,7 @@ fi
 deeper="$work/detector_deep2"
 if [ ! -f "$deeper/perception_default.safetensors" ]; then
   $train_detector --init "$deep/perception_default.safetensors" --train "$work/train1" --val "$work/val2" --every 10 \
-    --out "$deeper" --epochs 4 --batch 4 --lr 5e-4 --seed 2 \
+    --out "$deeper" --epochs 3 --batch 4 --lr 5e-4 --seed 2 \
     --note "the stride-4 detector trained on" $(resume "$deeper")
 fi
 fusion="$work/fusion"
