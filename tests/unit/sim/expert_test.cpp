@@ -296,7 +296,7 @@ TEST(Expert, DrivesOverAZebraWhoseWalkerGetsToItsLaneOnlyAfterItIsClear) {
 TEST(Expert, StaysOutAfterPassingABicycleWhileACarStandsAheadInItsLane) {
   World w = make_world();
   const RoadNetwork& net = w.network();
-  const int lane = testing::straight_lane_with_a_left_lane(net, 60.0);
+  const int lane = test_lanes::straight_lane_with_a_left_lane(net, 60.0);
   ASSERT_GE(lane, 0) << "no straight lane with a left lane in the town";
   // On through the intersection at its end, so that the route does not end with the pass.
   std::vector<int> lanes{lane};

@@ -5,7 +5,7 @@
 
 #include "s2d/sim_harness/road_network.hpp"
 
-namespace s2d::sim::testing {
+namespace s2d::sim::test_lanes {
 
 // A straight road lane with a same-direction lane on its left and room for a pass, or -1.
 inline int straight_lane_with_a_left_lane(const RoadNetwork& net, double min_length) {
@@ -16,4 +16,4 @@ inline int straight_lane_with_a_left_lane(const RoadNetwork& net, double min_len
   return -1;
 }
 
-}  // namespace s2d::sim::testing
+}  // namespace s2d::sim::test_lanes

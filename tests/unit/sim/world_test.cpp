@@ -15,7 +15,7 @@
 namespace s2d::sim {
 namespace {
 
-using testing::straight_lane_with_a_left_lane;
+using test_lanes::straight_lane_with_a_left_lane;
 
 constexpr double kPi = std::numbers::pi;
 
