@@ -217,14 +217,19 @@ double Expert::plan_accel(double speed, double front, double leader_s, double le
 
 // ---- decisions -----------------------------------------------------------------------------
 
-// room_to_follow on its route, as far ahead as its path goes: the lane it moves back to.
-bool Expert::room_to_follow_on_route(const World& world, const Agent& me, const CorridorQuery& query) {
-  const RouteTrack& t = me.track;
+// long_path_: its route's centre line from where it is, `length` metres on (no further than
+// the route's end), a sample every `spacing` metres.
+void Expert::sample_route_ahead(const RouteTrack& t, double length, double spacing) {
   long_path_.clear();
-  for (double s = 0.0; s <= path_.back().s && t.progress + s <= t.route.length; s += 1.0) {
+  for (double s = 0.0; s <= length && t.progress + s <= t.route.length; s += spacing) {
     const double h = t.heading_at(t.progress + s);
     long_path_.push_back({t.point_at(t.progress + s), {std::cos(h), std::sin(h)}, s});
   }
+}
+
+// room_to_follow on its route, as far ahead as its path goes: the lane it moves back to.
+bool Expert::room_to_follow_on_route(const World& world, const Agent& me, const CorridorQuery& query) {
+  sample_route_ahead(me.track, path_.back().s, 1.0);
   return room_to_follow(find_obstruction(long_path_, world.bodies(), query), config_.idm, me.state.speed_m_s,
                         static_cast<std::uint32_t>(overtaking_));
 }
@@ -270,11 +275,7 @@ void Expert::update_overtaking(const World& world, const Agent& me, const Obstru
   request.oncoming_speed = config_.oncoming_speed;
   const OvertakePlan plan = plan_overtake(leader, request);
   if (!plan.feasible) return;
-  long_path_.clear();
-  for (double s = 0.0; s <= plan.s_to + 5.0 && t.progress + s <= t.route.length; s += 2.0) {
-    const double h = t.heading_at(t.progress + s);
-    long_path_.push_back({t.point_at(t.progress + s), {std::cos(h), std::sin(h)}, s});
-  }
+  sample_route_ahead(t, plan.s_to + 5.0, 2.0);
   if (long_path_.empty() || long_path_.back().s < plan.s_to) return;
   if (!band_clear(long_path_, world.bodies(), plan.band_lo, plan.band_hi, plan.s_from, plan.s_to, me.track_id, leader.id)) return;
   overtaking_ = static_cast<std::int32_t>(leader.id);

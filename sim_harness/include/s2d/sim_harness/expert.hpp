@@ -125,6 +125,7 @@ class Expert {
   [[nodiscard]] double plan_accel(double speed, double front, double leader_s, double leader_speed, bool pedestrian,
                                   double stop_s) const noexcept;
   void update_overtaking(const World& world, const Agent& me, const Obstruction& leader, const CorridorQuery& query);
+  void sample_route_ahead(const RouteTrack& t, double length, double spacing);
   [[nodiscard]] bool room_to_follow_on_route(const World& world, const Agent& me, const CorridorQuery& query);
   [[nodiscard]] double box_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] double zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const;
