@@ -323,7 +323,7 @@ double Expert::zebra_stop(const World& world, const Agent& me, const Obstruction
     if (!std::isfinite(arrival)) continue;
     const bool no_room = z.from < leader_rear && leader_rear - z.to < me.params.length_m + config_.idm.min_gap;
     const double clear_after = to_zebra + (z.to - z.from) + me.params.length_m;
-    if (!no_room && arrival > time_to_clear(me.state.speed_m_s, clear_after, leader) + kZebraClearMargin_s) continue;
+    if (!no_room && arrival > time_to_clear(leader, config_.idm, me.state.speed_m_s, clear_after) + kZebraClearMargin_s) continue;
     if (stopping_decel(me.state.speed_m_s, to_zebra) > world.arbiter().params().commit_decel) return kInf;
     return std::max(0.0, to_zebra - kZebraMargin);
   }
@@ -338,31 +338,6 @@ double Expert::rest_of_slow_leader(double front, const Obstruction& leader) cons
   if (leader.speed_along > kSlowLeader) return -kInf;
   const double v_leader = std::max(leader.speed_along, 0.0);
   return front + leader.gap + v_leader * v_leader / (2.0 * kLeaderStopDecel);
-}
-
-// Seconds until the front can be `distance` ahead: as time_to_cover, and no sooner than the
-// road user it follows, going on at its speed, lets it there at the IDM's gap at that speed
-// (s0 + v T). Speeding up to its desired speed alone, the ego following a van slowly into a
-// turn beyond a zebra counted itself clear of it 1 s before a walker got there, was not, and
-// stood on it when the walker came into its way; the walker walked into it (high_speed_road
-// 71, with two cars ahead of the van).
-double Expert::time_to_clear(double speed, double distance, const Obstruction& leader) const {
-  const double own = time_to_cover(speed, distance);
-  if (!leader.found || leader.predicted || leader.cls == ActorClass::kPedestrian) return own;
-  const double v = std::max(leader.speed_along, 0.0);
-  const double leader_to_go = distance + config_.idm.min_gap + v * config_.idm.time_headway - leader.gap;
-  if (leader_to_go <= 0.0) return own;
-  if (v <= 0.0) return kInf;
-  return std::max(own, leader_to_go / v);
-}
-
-// Seconds to drive `distance` from `speed`, speeding up at the IDM's a_max to its desired
-// speed.
-double Expert::time_to_cover(double speed, double distance) const {
-  const double a = config_.idm.max_accel, top = std::max(config_.idm.desired_speed, speed);
-  const double ramp_s = (top - speed) / a, ramp_m = speed * ramp_s + 0.5 * a * ramp_s * ramp_s;
-  if (distance >= ramp_m) return ramp_s + (distance - ramp_m) / top;
-  return (-speed + std::sqrt(speed * speed + 2.0 * a * distance)) / a;
 }
 
 VehicleControl Expert::pursue(const Agent& me, double accel) const {

@@ -162,6 +162,16 @@ bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::
   return idm_acceleration(idm, speed, ahead.gap, ahead.speed_along) > -idm.comfort_decel;
 }
 
+double time_to_clear(const Obstruction& ahead, const IdmParams& idm, double speed, double distance) noexcept {
+  const double own = time_to_cover(distance, speed, idm.max_accel, idm.desired_speed);
+  if (!ahead.found || ahead.predicted || ahead.cls == ActorClass::kPedestrian) return own;
+  const double v = std::max(ahead.speed_along, 0.0);
+  const double ahead_to_go = distance + idm.min_gap + v * idm.time_headway - ahead.gap;
+  if (ahead_to_go <= 0.0) return own;
+  if (v <= 0.0) return std::numeric_limits<double>::infinity();
+  return std::max(own, ahead_to_go / v);
+}
+
 OvertakePlan plan_overtake(const Obstruction& bicycle, const OvertakeRequest& r) noexcept {
   OvertakePlan plan;
   const double relative = r.free_speed - std::max(bicycle.speed_along, 0.0);

@@ -58,17 +58,6 @@ bool RightOfWayArbiter::committed(const Participant& p) const noexcept {
   return p.to_entry <= 0.0 || stopping_decel(p.speed, p.to_entry) > params_.commit_decel;
 }
 
-double RightOfWayArbiter::time_to_cover(double distance, double speed, double top_speed) const noexcept {
-  if (distance <= 0.0) return 0.0;
-  const double a = params_.start_accel;
-  const double v = std::max(speed, 0.0);
-  const double vmax = std::max(top_speed, v);
-  const double t1 = (vmax - v) / a;
-  const double d1 = v * t1 + 0.5 * a * t1 * t1;
-  if (distance <= d1) return (-v + std::sqrt(v * v + 2.0 * a * distance)) / a;
-  return t1 + (distance - d1) / std::max(vmax, 1e-3);
-}
-
 bool RightOfWayArbiter::has_priority(const Participant& q, double dq, const Participant& p, double dp) const noexcept {
   const bool cq = committed(q), cp = committed(p);
   if (cq != cp) return cq;
@@ -106,8 +95,9 @@ void RightOfWayArbiter::decide(std::span<const Participant> ps, std::span<RightO
         if (decision.committed && p.waiting_s > params_.deadlock_patience_s && q.speed < 0.3) continue;
         const double their_arrival = dq <= 0.0 ? 0.0
                                      : q.speed > 1.0 ? dq / q.speed
-                                                     : time_to_cover(dq, q.speed, net_->lane(q.connector).speed_limit);
-        const double our_clearing = time_to_cover(p.to_entry + z.out + p.length, p.speed, top_speed);
+                                                     : time_to_cover(dq, q.speed, params_.start_accel,
+                                                                     net_->lane(q.connector).speed_limit);
+        const double our_clearing = time_to_cover(p.to_entry + z.out + p.length, p.speed, params_.start_accel, top_speed);
         if (accepts_gap(GapAcceptance{params_.critical_gap_s}, our_clearing, their_arrival)) continue;
         double stop = decision.committed ? dp - params_.zone_margin : p.to_entry - params_.stop_line_setback;
         if (stop < 0.0) stop = std::max(0.0, dp - params_.zone_margin);

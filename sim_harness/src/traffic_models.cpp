@@ -27,6 +27,16 @@ double stopping_decel(double speed, double distance) noexcept {
   return speed * speed / (2.0 * distance);
 }
 
+double time_to_cover(double distance, double speed, double accel, double top_speed) noexcept {
+  if (distance <= 0.0) return 0.0;
+  const double v = std::max(speed, 0.0);
+  const double top = std::max(top_speed, v);
+  const double ramp_s = (top - v) / accel;
+  const double ramp_m = v * ramp_s + 0.5 * accel * ramp_s * ramp_s;
+  if (distance <= ramp_m) return (-v + std::sqrt(v * v + 2.0 * accel * distance)) / accel;
+  return ramp_s + (distance - ramp_m) / std::max(top, 1e-3);
+}
+
 bool accepts_gap(const GapAcceptance& g, double our_time_to_clear, double their_time_to_arrive) noexcept {
   return their_time_to_arrive > our_time_to_clear + g.critical_gap;
 }

@@ -47,6 +47,21 @@ TEST(TrafficModels, StoppingAndGapAcceptance) {
   EXPECT_FALSE(accepts_gap(g, 2.0, 4.0));
 }
 
+TEST(TrafficModels, TimeToCoverSpeedsUpThenCruises) {
+  constexpr double kA = 1.5, kTop = 10.0;
+  // From rest, within the ramp: d = a t^2 / 2, 12 m in 4 s.
+  EXPECT_NEAR(time_to_cover(12.0, 0.0, kA, kTop), 4.0, 1e-12);
+  // The ramp to 10 m/s takes 20/3 s and 100/3 m; 20 m more at 10 m/s take 2 s.
+  EXPECT_NEAR(time_to_cover(100.0 / 3.0 + 20.0, 0.0, kA, kTop), 20.0 / 3.0 + 2.0, 1e-12);
+  EXPECT_NEAR(time_to_cover(20.0, kTop, kA, kTop), 2.0, 1e-12);
+  // Faster than the top speed: it holds the speed it has.
+  EXPECT_NEAR(time_to_cover(20.0, 12.0, kA, kTop), 20.0 / 12.0, 1e-12);
+  // Nothing left to drive, and a speed below zero counted as standing.
+  EXPECT_EQ(time_to_cover(0.0, 5.0, kA, kTop), 0.0);
+  EXPECT_EQ(time_to_cover(-3.0, 5.0, kA, kTop), 0.0);
+  EXPECT_NEAR(time_to_cover(12.0, -1.0, kA, kTop), 4.0, 1e-12);
+}
+
 TEST(TrafficModels, AGridlockIsARingOfRoadUsersHeldLongEnough) {
   // 7 held by 3, 3 by 9, 9 by 7: a ring, everyone held 6 s.
   std::vector<HeldLink> ring{{7, 3, 6.0}, {3, 9, 6.0}, {9, 7, 6.0}};

@@ -130,8 +130,6 @@ class Expert {
   [[nodiscard]] double box_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] double zebra_stop(const World& world, const Agent& me, const Obstruction& leader) const;
   [[nodiscard]] double rest_of_slow_leader(double front, const Obstruction& leader) const;
-  [[nodiscard]] double time_to_clear(double speed, double distance, const Obstruction& leader) const;
-  [[nodiscard]] double time_to_cover(double speed, double distance) const;
   [[nodiscard]] Vec2 path_point(double s) const noexcept;
   [[nodiscard]] double path_curvature(double s) const noexcept;
   [[nodiscard]] double steer_for(const Agent& me) const noexcept;

@@ -97,6 +97,15 @@ struct PathPosition {
 // the seed-6 suite).
 [[nodiscard]] bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::uint32_t passed_id) noexcept;
 
+// Seconds until a vehicle at `speed` has its front `distance` further on: time_to_cover at
+// its IDM's a_max and desired speed, and no sooner than `ahead`, the road user it follows
+// going on at its speed, leaves it there at the IDM's gap at that speed (s0 + v T). Infinite
+// when that one stands within reach. Pedestrians and predicted entries ahead are left to
+// the corridor's own rules. Speeding up alone, the ego following a van slowly into a turn
+// beyond a zebra counted itself clear of it 1 s before a walker got there, was not, and stood
+// on it when the walker came into its way (high_speed_road 71, with two cars ahead of the van).
+[[nodiscard]] double time_to_clear(const Obstruction& ahead, const IdmParams& idm, double speed, double distance) noexcept;
+
 // Passing a bicycle: where to ride and which stretch must be free. On a road with a
 // same-direction lane to the left the pass is a move into that lane (watching traffic that
 // comes up behind in it); on a single lane it is a shift left that keeps `clearance` to the

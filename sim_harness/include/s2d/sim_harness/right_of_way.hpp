@@ -101,7 +101,6 @@ class RightOfWayArbiter {
 
  private:
   [[nodiscard]] bool has_priority(const Participant& q, double dq, const Participant& p, double dp) const noexcept;
-  [[nodiscard]] double time_to_cover(double distance, double speed, double top_speed) const noexcept;
 
   const RoadNetwork* net_ = nullptr;
   RightOfWayParams params_;

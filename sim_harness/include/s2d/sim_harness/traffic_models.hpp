@@ -27,6 +27,11 @@ struct IdmParams {
 // whether a vehicle can still yield at a conflict point or is committed.
 [[nodiscard]] double stopping_decel(double speed, double distance) noexcept;
 
+// Seconds to drive `distance` from `speed`, speeding up at `accel` to `top_speed` (or
+// holding `speed` where it is already faster) and cruising there; 0 for distance <= 0.
+// The clearing and arrival times of the right-of-way rule and the expert's zebra rule.
+[[nodiscard]] double time_to_cover(double distance, double speed, double accel, double top_speed) noexcept;
+
 // Gap acceptance at an unsignalised conflict: an approaching road user goes when the other
 // road user's time to reach the conflict point exceeds our own clearing time plus a
 // critical gap; otherwise it yields (treats the conflict point as a standing leader).
