@@ -63,6 +63,9 @@ set_tests_properties(perception_heading_mirror PROPERTIES LABELS "perception")
 # The fusion stage's weighting of the boxes hidden from the ego (tools/train/test_hidden_weight.py).
 add_test(NAME perception_hidden_weight COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_hidden_weight.py)
 set_tests_properties(perception_hidden_weight PROPERTIES LABELS "perception")
+# The fusion stage's cache of the frozen detector's maps (tools/train/test_feature_cache.py).
+add_test(NAME perception_feature_cache COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_feature_cache.py)
+set_tests_properties(perception_feature_cache PROPERTIES LABELS "perception")
 # The training mirror's fast forms (flat pillar net, stride-2 convolutions) against the textbook ones (tools/train/test_fast_forms.py).
 add_test(NAME perception_fast_forms_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_fast_forms.py)
 set_tests_properties(perception_fast_forms_mirror PROPERTIES LABELS "perception")

@@ -63,6 +63,7 @@ import random
 import struct
 import sys
 import time
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -285,17 +286,58 @@ def hidden_from_ego(frame, seen):
     return (ego < EGO_BLIND_POINTS) & (others >= OTHER_SEES_POINTS)
 
 
+class FeatureCache:
+    """What the frozen detector makes of one agent's sweep of one frame, kept across the
+    fusion stage's epochs: its features with, for a supporter, its confidence map (D + 1, H,
+    W; the ego's D, H, W), and its reported pose, by (dataset dir, frame, agent). The stage
+    trains only what comes after them, so encoding a sweep again gives the same maps; reading
+    the frame, grouping its points and the encoder were two thirds of a training step
+    (2026-12-25: 5.3 of 8.1 s for 32 frames). Kept in half precision (features 0.05 % apart at
+    most, relative), up to budget_bytes; past it, sweeps are encoded anew each time."""
+
+    def __init__(self, budget_bytes, dtype=torch.float16):
+        self.entries, self.bytes, self.budget, self.dtype = {}, 0, budget_bytes, dtype
+        self.hits = self.misses = 0
+
+    def get(self, key):
+        entry = self.entries.get(key)
+        if entry is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+        return entry
+
+    def put(self, key, maps, pose):
+        size = maps.numel() * torch.tensor([], dtype=self.dtype).element_size()
+        if key in self.entries or self.bytes + size > self.budget:
+            return
+        self.entries[key] = (maps.to(self.dtype), pose)
+        self.bytes += size
+
+
+class Sweep(NamedTuple):
+    """One agent's sweep in a fusion sample: its cache key, and either its decorated points and
+    Pillars (to encode) or the cached maps."""
+    key: tuple
+    feats: torch.Tensor = None
+    pillars: sp.Pillars = None
+    cached: torch.Tensor = None
+
+
 class FusionSamples:
     """One sample per selected ego frame t: the ego, the supporters of frame t (the nearest
     max_supporters by true distance, as the C++ evaluator picks them) and, per supporter,
     where its sweep of frame t - k lies for k = 0..L (None where frame t - k is of another
-    route or lacks the agent's id). Frames are read per step (~10 ms each)."""
+    route or lacks the agent's id). Frames are read per step (~10 ms each) unless `cache`
+    (a FeatureCache) holds what the detector made of their sweeps."""
 
     def __init__(self, profile, dirs, max_frames, every, max_latency, max_supporters=MAX_SUPPORTERS,
-                 hidden_weight=1.0):
+                 hidden_weight=1.0, cache=None):
         self.datasets, self.items, self.sources = [], [], []
+        self.dirs = [os.path.abspath(d) for d in dirs]
         self.max_latency = max_latency
         self.hidden_weight = hidden_weight
+        self.cache = cache
         ref = profile["sensor_height"]
         for di, d in enumerate(dirs):
             data = Dataset(d)
@@ -355,67 +397,92 @@ class FusionSamples:
         return len(self.items)
 
     def tensors(self, profile, i, augment, noise_m=0.0, noise_rad=0.0):
-        """Sample i: decorated points and Pillars of every agent (ego first), the supporters'
-        ego-from-supporter pixel matrices (S, 2, 3), targets, and the latencies used.
-        augment: latency k ~ U{0..L} (k = 0 where t - k is not available) and pose noise."""
+        """Sample i: the Sweep of every agent (ego first), the supporters' ego-from-supporter
+        pixel matrices (S, 2, 3), targets, and the latencies used. augment: latency
+        k ~ U{0..L} (k = 0 where t - k is not available) and pose noise."""
         item = self.items[i]
         data = self.datasets[item["dataset"]]
         ref = profile["sensor_height"]
         frames = {}
 
-        def frame(j):
+        def sweep(j, a, height):
+            key = (self.dirs[item["dataset"]], j, a)
+            entry = self.cache.get(key) if self.cache is not None else None
+            if entry is not None:
+                return Sweep(key, cached=entry[0]), entry[1]
             if j not in frames:
                 frames[j] = data.frame(j)
-            return frames[j]
+            f = frames[j]
+            points = to_reference_height(f[f"agent{a}.points"], height, ref)
+            grouped = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
+            return Sweep(key, sp.decorate(profile, grouped), grouped), f[f"agent{a}.pose_reported"]
 
-        ego = frame(item["frame"])
-        ego_pose = ego["agent0.pose_reported"]
-        clouds = [to_reference_height(ego["agent0.points"], item["ego_height"], ref)]
-        matrices, latencies = [], []
+        ego, ego_pose = sweep(item["frame"], 0, item["ego_height"])
+        sweeps, poses, matrices, latencies = [ego], [ego_pose], [], []
         for options in item["supporters"]:
             k = int(np.random.randint(0, self.max_latency + 1)) if augment else 0
             if options[k] is None:
                 k = 0
-            j, a, height = options[k]
-            f = frame(j)
-            clouds.append(to_reference_height(f[f"agent{a}.points"], height, ref))
-            pose = np.array(f[f"agent{a}.pose_reported"], np.float64)
+            s, reported = sweep(*options[k])
+            pose = np.array(reported, np.float64)
             if augment:
                 pose = pose + np.random.normal(0.0, 1.0, 3) * np.array([noise_m, noise_m, noise_rad])
             matrices.append(sp.ego_from_supporter_matrix(profile, ego_pose, pose))
             latencies.append(k)
-        feats, pillars = [], []
-        for points in clouds:
-            grouped = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
-            feats.append(sp.decorate(profile, grouped))
-            pillars.append(grouped)
+            sweeps.append(s)
+            poses.append(reported)
         box_weights = None
         if self.hidden_weight != 1.0:
             box_weights = np.where(item["hidden"], np.float32(self.hidden_weight), np.float32(1.0))
         heat, reg, mask, weight = make_targets(profile, item["boxes"], item["classes"], box_weights)
         mats = torch.stack(matrices) if matrices else torch.zeros(0, 2, 3)
-        return (feats, pillars, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies,
+        return (sweeps, poses, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies,
                 None if weight is None else torch.from_numpy(weight))
 
 
-def fuse(model, items, grad):
-    """Encode every agent of `items` (frozen), warp the supporters' features and confidences
-    into their ego's frame and fuse: -> fused (B, D, H, W) and the egos' own features."""
+def detector_maps(model, items, cache=None):
+    """The frozen detector's maps of every Sweep of `items`, in order: the ego's features
+    (D, H, W), a supporter's with its confidence map (D + 1, H, W). Only the sweeps not
+    cached are encoded (in one batch); `cache` then keeps them."""
+    maps = [s.cached.float() if s.cached is not None else None for it in items for s in it[0]]
+    is_ego = [k == 0 for it in items for k in range(len(it[0]))]
+    todo = [n for n, m in enumerate(maps) if m is None]
+    if todo:
+        sweeps = [s for it in items for s in it[0]]
+        poses = [p for it in items for p in it[1]]
+        f = model.encode_pillars([sweeps[n].feats for n in todo], [sweeps[n].pillars for n in todo])
+        sup = torch.tensor([not is_ego[n] for n in todo])
+        if bool(sup.any()):  # supporters: confidence from their own heatmaps (the ego decoder, as in C++)
+            conf = sp.confidence_map(model.decoder(f[sup])[0])
+            with_conf = torch.cat([f[sup], conf], 1)
+        supporter = 0
+        for r, n in enumerate(todo):
+            if is_ego[n]:
+                maps[n] = f[r]
+            else:
+                maps[n] = with_conf[supporter]
+                supporter += 1
+            if cache is not None:
+                cache.put(sweeps[n].key, maps[n], poses[n])
+    return maps
+
+
+def fuse(model, items, grad, cache=None):
+    """The frozen detector's maps of every agent of `items` (detector_maps), the supporters'
+    features and confidences warped into their ego's frame and fused: -> fused (B, D, H, W)
+    and the egos' own features."""
     with torch.no_grad():
         model.pfn.eval()
         model.backbone.eval()
-        model.decoder.eval()  # the supporters' confidence maps: the ego decoder, as in C++
-        f_all = model.encode_pillars([f for it in items for f in it[0]], [c for it in items for c in it[1]])
+        model.decoder.eval()
+        maps = detector_maps(model, items, cache)
         counts = [len(it[0]) for it in items]
-        firsts = torch.tensor([0] + counts[:-1]).cumsum(0)
-        sup = torch.ones(f_all.shape[0], dtype=torch.bool)
-        sup[firsts] = False
-        ego_feats = f_all[firsts]
-        if bool(sup.any()):  # supporters: confidence from their own heatmaps, then warped
-            sup_feats = f_all[sup]
-            conf = sp.confidence_map(model.decoder(sup_feats)[0])
-            warped = sp.warp_to_ego(torch.cat([sup_feats, conf], 1), torch.cat([it[5] for it in items]))
-    _, d, h, w = f_all.shape
+        firsts = [sum(counts[:b]) for b in range(len(items))]
+        ego_feats = torch.stack([maps[n] for n in firsts])
+        sup_maps = [m for n, m in enumerate(maps) if n not in firsts]
+        if sup_maps:
+            warped = sp.warp_to_ego(torch.stack(sup_maps), torch.cat([it[5] for it in items]))
+    _, d, h, w = ego_feats.shape
     fused, offset = [], 0
     with torch.set_grad_enabled(grad):
         for it, a in zip(items, counts):
@@ -442,7 +509,7 @@ def run_fusion_epoch(model, samples, order, batch, optimiser=None, desc="", augm
     for start in bar:
         items = [samples.tensors(model.profile, i, augment is not None, *(augment or (0.0, 0.0)))
                  for i in order[start:start + batch]]
-        fused, ego_feats = fuse(model, items, training)
+        fused, ego_feats = fuse(model, items, training, samples.cache)
         with torch.set_grad_enabled(training):
             # Batch-norm statistics move only in a decoder that is being trained.
             heads = model.fused_heads()
@@ -753,9 +820,11 @@ def train_fusion(args, profile):
         optimiser.load_state_dict(state["optimiser"])
         history, first_epoch, baseline = state["history"], state["epoch"], state["baseline"]
 
+    cache = FeatureCache(args.feature_cache_gb * 2**30) if args.feature_cache_gb > 0 else None
     train = FusionSamples(profile, args.train, args.max_frames, args.every, args.max_latency_frames, args.max_supporters,
-                          args.hidden_weight)
-    val = (FusionSamples(profile, args.val, args.max_frames, args.every, args.max_latency_frames, args.max_supporters)
+                          args.hidden_weight, cache)
+    val = (FusionSamples(profile, args.val, args.max_frames, args.every, args.max_latency_frames, args.max_supporters,
+                         cache=cache)
            if args.val else None)
     if val and not baseline:
         both = run_fusion_epoch(model, val, list(range(len(val))), args.batch, None, "val baseline", baseline=True)
@@ -771,6 +840,9 @@ def train_fusion(args, profile):
                                             augment=noise)}
         if val:
             record["val"] = run_fusion_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
+        if cache is not None:
+            record["feature_cache"] = {"gib": round(cache.bytes / 2**30, 2), "sweeps": len(cache.entries),
+                                       "hit_share": round(cache.hits / max(cache.hits + cache.misses, 1), 3)}
         history.append(record)
         epochs.set_postfix(loss=f"{record['train']['loss']:.3f}")
         tqdm.write(json.dumps(record))
@@ -855,6 +927,9 @@ def main():
     ap.add_argument("--pose-noise-deg", type=float, default=0.2, help="fusion stage: sigma of a supporter's yaw noise")
     ap.add_argument("--max-supporters", type=int, default=MAX_SUPPORTERS,
                     help="fusion stage: the nearest N supporters of a frame (default 5, the C++ fusion's limit)")
+    ap.add_argument("--feature-cache-gb", type=float, default=12.0, metavar="G",
+                    help="fusion stage: keep what the frozen detector makes of each sweep across epochs, in half "
+                         "precision, up to G GiB of memory (default 12; 0: encode every sweep every time)")
     ap.add_argument("--fused-decoder", action="store_true",
                     help="fusion stage: decode the fused map with a decoder of its own, trained with the fusion layer")
     ap.add_argument("--hidden-weight", type=float, default=1.0, metavar="W",
@@ -880,6 +955,8 @@ def main():
     if args.hidden_weight != 1.0 and (args.stage != "fusion" or not math.isfinite(args.hidden_weight)
                                       or args.hidden_weight <= 0):
         ap.error("--hidden-weight W (W > 0) is for --stage fusion")
+    if not (args.feature_cache_gb >= 0):
+        ap.error("--feature-cache-gb must be >= 0")
     if args.fused_decoder and args.stage != "fusion":
         ap.error("--fused-decoder is for --stage fusion")
 
