@@ -18,11 +18,13 @@
 #      every policy on held-out routes (seed 3) and on the three occlusion scenarios.
 # Measured from nothing on the 2 cores of the Zen 5 host (2026-12-25, 650087d): 59.4 minutes
 # in all, training 54.8 (datasets 1.1, detector 17.0 + 6.1 + 9.3 + 7.0, fusion 7.0, fused
-# decoder 7.1), evaluation 4.6. The detector's first and last steps were 12 and 4 epochs
+# decoder 7.1), evaluation 4.6; the fusion stages, re-run at ce4718b with the feature cache
+# (train_perception.py --feature-cache-gb, default 12 GiB; 7.4 used), 5.4 + 4.9 minutes: 55.4
+# in all, 50.8 training. The detector's first and last steps were 12 and 4 epochs
 # before; that recipe took 67.9 minutes (62.2 training) on 2026-12-24 on a host about as fast
 # as today's (a detector epoch 2.0 minutes against 1.9), and 49.5 (44.8) that morning, when
-# it ran about 1.4x faster. The 60 minutes hold on today's host with 5 to spare, not on a
-# slower one. On a slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the
+# it ran about 1.4x faster. The 60 minutes hold on today's host with 9 to spare, not on a
+# much slower one. On a slower host (AMD EPYC family 23, AVX2 only; 2026-12-21, before the
 # mirror's faster training forms) a detector epoch took 9.6 minutes with the grown backbone
 # and a fusion epoch 4.9, so the recipe of that day took about 3 hours there. Every stage
 # checkpoints every epoch, and running this again continues where it stopped (datasets and
