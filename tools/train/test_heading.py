@@ -40,6 +40,22 @@ def axis_error(a, b):
     return abs((a - b + 0.5 * math.pi) % math.pi - 0.5 * math.pi)
 
 
+def check_turning():
+    """The detector stage's rotation augmentation (--rotate-deg): points and boxes turned about
+    z together, headings wrapped into (-pi, pi], the sample's own arrays left as they were."""
+    points = np.array([[10.0, 0.0, 0.5, 0.3], [0.0, 5.0, -1.0, 0.9]], np.float32)
+    boxes = np.array([[10.0, 0.0, -0.9, 4.5, 1.9, 1.5, 0.0], [0.0, 5.0, -0.9, 1.8, 0.6, 1.7, 3.0]], np.float32)
+    kept_points, kept_boxes = points.copy(), boxes.copy()
+    p, b = tp.turned(points, boxes, math.pi / 2)
+    check("turned: points rotate about z, z and intensity stay",
+          np.allclose(p, [[0.0, 10.0, 0.5, 0.3], [-5.0, 0.0, -1.0, 0.9]], atol=1e-5), str(p))
+    check("turned: box centres rotate, sizes stay, headings turn and wrap",
+          np.allclose(b[:, :6], [[0.0, 10.0, -0.9, 4.5, 1.9, 1.5], [-5.0, 0.0, -0.9, 1.8, 0.6, 1.7]], atol=1e-5)
+          and np.allclose(b[:, 6], [math.pi / 2, 3.0 + math.pi / 2 - 2 * math.pi], atol=1e-5), str(b))
+    check("turned: the sample's arrays are not changed", np.array_equal(points, kept_points)
+          and np.array_equal(boxes, kept_boxes))
+
+
 def main():
     for yaw in (0.0, 0.4, 1.2, math.pi / 2, -2.5):
         front, back = box_targets(yaw), box_targets(yaw + math.pi)
@@ -49,6 +65,7 @@ def main():
               f"decoded {decoded_yaw(front):.5f}")
         check(f"yaw {yaw:.2f} decodes into (-pi/2, pi/2]", -0.5 * math.pi < decoded_yaw(front) <= 0.5 * math.pi)
 
+    check_turning()
     model = sp.randomise(sp.PerceptionModel(DEFAULT), seed=3).eval()
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "heading.safetensors")

@@ -202,16 +202,33 @@ class Samples:
     def __len__(self):
         return len(self.items)
 
-    def tensors(self, profile, i, flip):
-        """Decorated points, their Pillars and the targets of sample i (mirrored in y if flip)."""
+    def tensors(self, profile, i, flip, angle=0.0):
+        """Decorated points, their Pillars and the targets of sample i (mirrored in y if flip,
+        then turned by `angle` radians about the sensor's z axis)."""
         points, boxes, classes = self.items[i]
         if flip:
             points = points * np.array([1, -1, 1, 1], np.float32)
             boxes = boxes * np.array([1, -1, 1, 1, 1, 1, -1], np.float32)
+        if angle:
+            points, boxes = turned(points, boxes, angle)
         pillars = sp.group_points(profile, torch.from_numpy(np.ascontiguousarray(points)))
         heat, reg, mask, _ = make_targets(profile, boxes, classes)
         return (sp.decorate(profile, pillars), pillars, torch.from_numpy(heat), torch.from_numpy(reg),
                 torch.from_numpy(mask))
+
+
+def turned(points, boxes, angle):
+    """A sweep (N, 4) and its boxes (M, 7) turned by `angle` radians about the sensor's z axis:
+    the global-rotation augmentation of SECOND and PointPillars, so that the road users the
+    sweeps hold along the ego's axis also train headings across it."""
+    c, s = math.cos(angle), math.sin(angle)
+    rot = np.array([[c, -s], [s, c]], np.float32)
+    points = points.copy()
+    points[:, :2] = points[:, :2] @ rot.T
+    boxes = boxes.copy()
+    boxes[:, :2] = boxes[:, :2] @ rot.T
+    boxes[:, 6] = np.arctan2(np.sin(boxes[:, 6] + angle), np.cos(boxes[:, 6] + angle))
+    return points, boxes
 
 
 def detection_loss(heat, reg, items, class_weights=None, cell_weights=None):
@@ -220,7 +237,8 @@ def detection_loss(heat, reg, items, class_weights=None, cell_weights=None):
     return hm + REG_WEIGHT * bx, hm, bx
 
 
-def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=False, class_weights=None):
+def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=False, class_weights=None,
+              rotate_rad=0.0):
     training = optimiser is not None
     model.train(training)
     totals = {"loss": 0.0, "heatmap": 0.0, "box": 0.0}
@@ -228,7 +246,8 @@ def run_epoch(model, samples, order, batch, optimiser=None, desc="", augment=Fal
     bar = tqdm(range(0, len(order), batch), desc=desc, leave=False)
     with torch.set_grad_enabled(training):
         for start in bar:
-            items = [samples.tensors(model.profile, i, augment and random.random() < 0.5)
+            items = [samples.tensors(model.profile, i, augment and random.random() < 0.5,
+                                     random.uniform(-rotate_rad, rotate_rad) if augment and rotate_rad > 0 else 0.0)
                      for i in order[start:start + batch]]
             f = model.encode_pillars([it[0] for it in items], [it[1] for it in items])
             heat, reg = model.decode(f)
@@ -583,6 +602,8 @@ def write_model_card(out, args, profile, train, val, history, weights_name, star
              "batch": args.batch, "lr": args.lr, "seed": args.seed, "agents": args.agents,
              "down_blocks": profile["down_blocks"], "deep_blocks": profile["deep_blocks"],
              **({"heatmap_class_weights": dict(zip(sp.CLASSES, args.class_weights))} if args.class_weights else {}),
+             "augmentation": "mirrored in y with p 0.5" + (f", turned by U(-{args.rotate_deg:g}, {args.rotate_deg:g}) "
+                                                           "degrees about z" if args.rotate_deg else ""),
              "data": {"train": train.sources, "val": val.sources if val else []},
              "last_epoch": history[-1] if history else None}
     if started_from:
@@ -766,7 +787,8 @@ def train_detector(args, profile):
         cosine_lr(optimiser, args.lr, epoch, args.epochs)
         order = torch.randperm(len(train)).tolist()
         record = {"epoch": epoch + 1, "train": run_epoch(model, train, order, args.batch, optimiser, f"train {epoch + 1}",
-                                                                 augment=True, class_weights=class_weights)}
+                                                                 augment=True, class_weights=class_weights,
+                                                                 rotate_rad=math.radians(args.rotate_deg))}
         if val:
             record["val"] = run_epoch(model, val, list(range(len(val))), args.batch, None, f"val {epoch + 1}")
         history.append(record)
@@ -935,6 +957,9 @@ def main():
     ap.add_argument("--hidden-weight", type=float, default=1.0, metavar="W",
                     help="fusion stage: weigh the training loss of the boxes hidden from the ego (it hits them "
                          "with < 5 points, another agent with >= 20) by W (default 1: unweighted)")
+    ap.add_argument("--rotate-deg", type=float, default=0.0, metavar="R",
+                    help="detector stage: turn each training sweep and its boxes by an angle drawn from [-R, R] "
+                         "degrees about the sensor's z axis (default 0: mirroring only)")
     ap.add_argument("--class-weights", type=class_weights_arg, default=None, metavar="V,B,P",
                     help="detector stage: scale each class's heatmap loss in training (vehicle, bicycle, pedestrian)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
@@ -950,6 +975,8 @@ def main():
         ap.error("--deep-blocks N (N >= 0) is for --stage detector")
     if args.max_latency_frames < 0:
         ap.error("--max-latency-frames must be >= 0")
+    if args.rotate_deg and (args.stage != "detector" or not 0 < args.rotate_deg <= 180):
+        ap.error("--rotate-deg R (0 < R <= 180) is for --stage detector")
     if args.class_weights and args.stage != "detector":
         ap.error("--class-weights is for --stage detector")
     if args.hidden_weight != 1.0 and (args.stage != "fusion" or not math.isfinite(args.hidden_weight)
