@@ -311,8 +311,9 @@ class FeatureCache:
     W; the ego's D, H, W), and its reported pose, by (dataset dir, frame, agent). The stage
     trains only what comes after them, so encoding a sweep again gives the same maps; reading
     the frame, grouping its points and the encoder were two thirds of a training step
-    (2026-12-25: 5.3 of 8.1 s for 32 frames). Kept in half precision (features 0.05 % apart at
-    most, relative), up to budget_bytes; past it, sweeps are encoded anew each time."""
+    (2026-12-25: 5.3 of 8.1 s for 32 frames). Kept in half precision (11 significant bits:
+    the fused map of test_feature_cache.py moves by 4.4e-4 of its largest value), up to
+    budget_bytes; past it, sweeps are encoded anew each time."""
 
     def __init__(self, budget_bytes, dtype=torch.float16):
         self.entries, self.bytes, self.budget, self.dtype = {}, 0, budget_bytes, dtype
