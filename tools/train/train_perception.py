@@ -887,6 +887,7 @@ def train_fusion(args, profile):
               "data": {"train": train.sources, "val": val.sources if val else []},
               "targets": "boxes seen by any agent of the frame, in the ego's sensor frame (true pose)",
               "augmentation": augmentation, "fused_decoder": args.fused_decoder,
+              "feature_cache_gib": args.feature_cache_gb,
               **({"hidden_weight": args.hidden_weight, "hidden": "training loss terms of the boxes hidden from the "
                   "ego (it hits < 5 points, another agent >= 20) weighed this much; validation unweighted"}
                  if args.hidden_weight != 1.0 else {}),
