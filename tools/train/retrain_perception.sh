@@ -58,7 +58,7 @@ dataset train1 1 2500
 dataset val2 2 600
 
 resume() { [ -f "$1/checkpoint.pt" ] && echo --resume || true; }
-# The detector in two steps, as the committed weights were made: 9 epochs with one extra
+# The detector in two steps, as the committed weights were made (theirs longer): 9 epochs with one extra
 # stride-2 block, then grown by the profile's second one (starting as the identity, so the
 # grown detector starts where the first left off) and trained on for 3 epochs.
 shallow="$work/detector_blocks1"

@@ -317,6 +317,7 @@ class FeatureCache:
 
     def __init__(self, budget_bytes, dtype=torch.float16):
         self.entries, self.bytes, self.budget, self.dtype = {}, 0, budget_bytes, dtype
+        self.value_bytes = torch.tensor([], dtype=dtype).element_size()
         self.hits = self.misses = 0
 
     def get(self, key):
@@ -328,7 +329,7 @@ class FeatureCache:
         return entry
 
     def put(self, key, maps, pose):
-        size = maps.numel() * torch.tensor([], dtype=self.dtype).element_size()
+        size = maps.numel() * self.value_bytes
         if key in self.entries or self.bytes + size > self.budget:
             return
         self.entries[key] = (maps.to(self.dtype), pose)
