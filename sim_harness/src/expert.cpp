@@ -406,6 +406,7 @@ ExpertOutput Expert::drive(const World& world) {
 
   ExpertOutput out;
   out.acceleration = plan_accel(v, half_length, leader_s, lead_speed, pedestrian, stop_s);
+  out.held_short = held_up(leader, v) || std::isfinite(box);
   // Why: whichever constraint gives the lowest acceleration.
   const double free = plan_accel(v, half_length, kInf, 0.0, false, end_s);
   const double with_leader = plan_accel(v, half_length, leader_s, lead_speed, pedestrian, end_s);

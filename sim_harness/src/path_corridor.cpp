@@ -162,6 +162,10 @@ bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::
   return idm_acceleration(idm, speed, ahead.gap, ahead.speed_along) > -idm.comfort_decel;
 }
 
+bool held_up(const Obstruction& ahead, double speed) noexcept {
+  return speed < kHeldSpeed && ahead.found && !ahead.predicted && ahead.gap < kHeldGap;
+}
+
 double time_to_clear(const Obstruction& ahead, const IdmParams& idm, double speed, double distance) noexcept {
   const double own = time_to_cover(distance, speed, idm.max_accel, idm.desired_speed);
   if (!ahead.found || ahead.predicted || ahead.cls == ActorClass::kPedestrian) return own;

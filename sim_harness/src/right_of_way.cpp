@@ -91,6 +91,7 @@ void RightOfWayArbiter::decide(std::span<const Participant> ps, std::span<RightO
         const Participant& q = ps[k];
         const double dq = q.to_entry + z.other_in;
         if (q.to_entry + z.other_out + q.length < 0.0) continue;  // through it
+        if (q.held_short && !committed(q)) continue;               // not taking its turn now
         if (!has_priority(q, dq, p, dp)) continue;
         if (decision.committed && p.waiting_s > params_.deadlock_patience_s && q.speed < 0.3) continue;
         const double their_arrival = dq <= 0.0 ? 0.0

@@ -229,12 +229,14 @@ platform::Expected<RouteOutcome, InitError> run_route(std::shared_ptr<const Town
         w.set_control(sc.ego, plan.control);
       }
       w.report_obstruction(sc.ego, plan.obstruction);
+      w.report_held_short(sc.ego, plan.held_short);
       ++out.expert_reasons[static_cast<std::size_t>(plan.reason)];
       for (Expert& e : supporters) {
         if (!w.agent(e.agent()).active) continue;
         const ExpertOutput supporter = e.drive(w);
         w.set_control(e.agent(), supporter.control);
         w.report_obstruction(e.agent(), supporter.obstruction);
+        w.report_held_short(e.agent(), supporter.held_short);
       }
     }
     if (can_ego) w.set_control(sc.ego, can_ego->step(w.time_s()));

@@ -17,8 +17,6 @@ constexpr double kFootwayJoin = 1.5;      // sidewalk pieces whose ends are this
 constexpr double kZebraSnap = 1.0;        // a zebra's end lies on a sidewalk within this
 constexpr double kSourceClearance = 12.0; // a traffic source emits only with nobody this close
 constexpr double kPathReserve = 60.0;     // lane followers keep this much path beyond their look-ahead
-constexpr double kHeldSpeed = 1.0;        // m/s: at most creeping, for the gridlock test
-constexpr double kHeldGap = 4.0;          // m: a body this close ahead holds a creeping road user
 // A walker on a zebra has passed a lane once this far beyond its side: a car there may edge up.
 constexpr double kZebraLaneMargin = 1.0;  // m
 
@@ -183,6 +181,7 @@ struct World::Mover {
   double arrival_s = 0.0;
   double waiting_s = 0.0;
   std::uint32_t held_by = 0;  // what holds it up while it is at most creeping (0: nothing)
+  bool held_short = false;    // stands short of its next connector for what is ahead in its own way
   double held_s = 0.0;        // how long that same body has held it
 
   // The clock restarts whenever another body holds it or none does (holder 0).
@@ -484,6 +483,11 @@ void World::report_obstruction(int agent, std::uint32_t track_id) noexcept {
   agent_obstruction_[idx(agent)] = track_id;
 }
 
+void World::report_held_short(int agent, bool held) noexcept {
+  if (agent < 0 || idx(agent) >= agent_movers_.size()) return;
+  agent_movers_[idx(agent)].held_short = held;
+}
+
 const Actor* World::find_actor(std::uint32_t track_id) const noexcept {
   for (const Actor& a : actors_)
     if (a.track_id == track_id) return &a;
@@ -585,7 +589,7 @@ void World::decide_right_of_way() {
       m.waiting_s = 0.0;
     }
     participants_.push_back({id, nc.connector, nc.to_entry, speed, length, m.arrival_s, m.waiting_s,
-                             walker_yet_to_pass(zebra_before_connector_[idx(nc.connector)])});
+                             walker_yet_to_pass(zebra_before_connector_[idx(nc.connector)]), m.held_short});
     return static_cast<int>(participants_.size()) - 1;
   };
   for (std::size_t i = 0; i < actors_.size(); ++i) {
@@ -758,7 +762,8 @@ void World::update_lane_follower(std::size_t i, double dt) {
   };
   const int part = participant_of_actor_[i];
   if (part >= 0 && decisions_[idx(part)].yield) stop_at(decisions_[idx(part)].stop_distance);
-  stop_at(box_blocked_stop(a, leader));
+  const double box_stop = box_blocked_stop(a, leader);
+  stop_at(box_stop);
   if (a.cls == ActorClass::kVehicle) consider_overtaking(a, leader, q);
 
   const double v_next = std::max(0.0, v + acc * dt);
@@ -777,8 +782,9 @@ void World::update_lane_follower(std::size_t i, double dt) {
   // Held: at most creeping, with a body (not a predicted crossing) close in its way; the
   // pointer clear_gridlocks() follows. Creeping counts: road users in a gridlock inch into
   // each other's gaps and stop again, never faster than a walk.
-  const bool held = v_next < kHeldSpeed && leader.found && !leader.predicted && leader.gap < kHeldGap;
+  const bool held = held_up(leader, v_next);
   movers_[i].note_holder(held ? leader.id : 0, dt);
+  movers_[i].held_short = held || std::isfinite(box_stop);
   place_on_lane(a);
 }
 

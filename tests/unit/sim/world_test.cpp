@@ -230,6 +230,38 @@ TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {
   EXPECT_NEAR(out[0].stop_distance, at_stop_line - params.stop_line_setback, 1e-9) << "not waited long enough yet";
 }
 
+TEST(RightOfWay, ARoadUserHeldShortOfItsConnectorHoldsNobodyToItsTurn) {
+  const RoadNetwork& net = default_town()->network;
+  const RightOfWayParams params;
+  RightOfWayArbiter arbiter(net, params);
+  int mine = -1, theirs = -1;
+  for (const Lane& l : net.lanes())
+    if (l.is_connector() && !l.conflicts.empty() && mine < 0) {
+      mine = l.id;
+      theirs = l.conflicts.front();
+    }
+  ASSERT_GE(mine, 0);
+  // Both stand at their stop lines; q came first.
+  const double at_stop_line = params.stop_line_setback + 0.1;
+  const Participant p{1, mine, at_stop_line, 0.0, 4.5, 10.0, 0.0, false, false};
+  Participant q{2, theirs, at_stop_line, 0.0, 4.5, 5.0, 0.0, false, false};
+  std::vector<RightOfWay> out(2);
+
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  EXPECT_TRUE(out[0].yield) << "q's turn first";
+  EXPECT_EQ(out[0].blocker, 2u);
+  EXPECT_FALSE(out[1].yield);
+
+  q.held_short = true;  // a stopped car ahead of q, or no room beyond the box for it
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  EXPECT_FALSE(out[0].yield) << "q cannot take its turn now: p goes";
+  EXPECT_FALSE(out[1].yield) << "q keeps its turn for when what holds it moves (p yields again unless committed)";
+
+  q.to_entry = -1.0;  // on its connector: committed, whatever holds it
+  arbiter.decide(std::vector<Participant>{p, q}, out);
+  EXPECT_TRUE(out[0].yield) << "a committed road user keeps its priority";
+}
+
 TEST(World, IntersectionsFlowWithoutDeadlockOverALongRun) {
   // The rules of the road alone, without the gridlock safety net.
   WorldConfig config = quiet_config();

@@ -92,6 +92,7 @@ struct ExpertOutput {
   double planned_speed = 0.0;    // the plan's speed 0.5 s ahead
   ExpertReason reason = ExpertReason::kCruise;
   std::uint32_t obstruction = 0; // track id of what it keeps its distance to / yields to, 0: none
+  bool held_short = false;       // stands short of the next intersection for what is ahead in its way
   std::vector<Vec2> planned_path;  // world frame, for pictures
 
   // TCP / Transfuser's convention: |wp[0] - wp[1]| * 2 for waypoints 0.5 s apart.

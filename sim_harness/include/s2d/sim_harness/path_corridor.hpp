@@ -97,6 +97,13 @@ struct PathPosition {
 // the seed-6 suite).
 [[nodiscard]] bool room_to_follow(const Obstruction& ahead, IdmParams idm, double speed, std::uint32_t passed_id) noexcept;
 
+// A road user at `speed` held up by `ahead`: at most creeping (kHeldSpeed) with a body, not a
+// predicted crossing, within kHeldGap in its way. The gridlock test follows these holds, and
+// one held short of its intersection does not hold others to its turn there (right_of_way.hpp).
+inline constexpr double kHeldSpeed = 1.0;  // m/s
+inline constexpr double kHeldGap = 4.0;    // m
+[[nodiscard]] bool held_up(const Obstruction& ahead, double speed) noexcept;
+
 // Seconds until a vehicle at `speed` has its front `distance` further on: time_to_cover at
 // its IDM's a_max and desired speed, and no sooner than `ahead`, the road user it follows
 // going on at its speed, leaves it there at the IDM's gap at that speed (s0 + v T). Infinite

@@ -14,7 +14,12 @@
 //     track id. This is a strict total order, so the "waits for" relation among road users
 //     that are not committed has no cycle. Right-before-left is deliberately not used: at a
 //     4-way where all four arms are occupied it is cyclic (everyone has someone on the right),
-//     the classic deadlock of that rule.
+//     the classic deadlock of that rule. A road user held short of its connector by what is
+//     ahead in its own way (`held_short`: a stopped car in front, no room beyond the box)
+//     cannot take its turn, so it holds nobody to it: the others go by it, as drivers wave
+//     the rest through while they wait for room, and it keeps its stamp for when it can go.
+//     Otherwise one car waiting for its exit, and the queue behind it, stopped every arm of
+//     a dense 4-way with the box empty (route_23 of the seed-3 suite).
 //  3. Gap acceptance: a road user without priority still goes when the one with priority will
 //     reach its zone later than our own clearing time plus a critical gap.
 //  4. A yielding road user stops at the stop line (ahead of the zebra at the lane end); after
@@ -78,6 +83,7 @@ struct Participant {
   double arrival_s = 0.0;   // first-come stamp
   double waiting_s = 0.0;   // time held so far at this connector
   bool zebra_busy = false;  // a walker in, or walking towards, its lane's part of the zebra before the connector
+  bool held_short = false;  // stands short of the connector for what is ahead in its own way (rule 2)
 };
 
 struct RightOfWay {

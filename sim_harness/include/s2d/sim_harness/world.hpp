@@ -234,6 +234,10 @@ class World {
   // What the agent's driver keeps its distance to or yields to (track id, 0: nothing), so that
   // the gridlock test sees rings through agents too; agents themselves never leave.
   void report_obstruction(int agent, std::uint32_t track_id) noexcept;
+  // Whether the agent's driver stands short of its next intersection for what is ahead in its
+  // own way (held_up, or no room beyond the box): then it does not hold others to its turn
+  // there (RightOfWayArbiter, rule 2).
+  void report_held_short(int agent, bool held) noexcept;
   // Whether someone crossing on zebra `crossing` is in, or still walking towards, the part of
   // it `along` metres from its end a, `half_width` either side (a lane, a vehicle's body): a
   // vehicle standing there would stand in their way (right_of_way.hpp rule 4).
