@@ -8,6 +8,7 @@
 #include <memory>
 #include <numbers>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "lanes_for_tests.hpp"
@@ -196,18 +197,20 @@ TEST(World, ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane) {
   EXPECT_EQ(overlaps, "");
 }
 
+// The first connector of the network with a conflicting one, and that one ({-1, -1}: none).
+std::pair<int, int> conflicting_connectors(const RoadNetwork& net) {
+  for (const Lane& l : net.lanes())
+    if (l.is_connector() && !l.conflicts.empty()) return {l.id, l.conflicts.front()};
+  return {-1, -1};
+}
+
 TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {
   const RoadNetwork& net = default_town()->network;
   const RightOfWayParams params;
   RightOfWayArbiter arbiter(net, params);
   // Any connector with a conflicting one: p waits at its stop line, q has come first and is
   // about to enter its own, too close for p to accept the gap.
-  int mine = -1, theirs = -1;
-  for (const Lane& l : net.lanes())
-    if (l.is_connector() && !l.conflicts.empty() && mine < 0) {
-      mine = l.id;
-      theirs = l.conflicts.front();
-    }
+  const auto [mine, theirs] = conflicting_connectors(net);
   ASSERT_GE(mine, 0);
   const double at_stop_line = params.stop_line_setback + 0.1;
   Participant p{1, mine, at_stop_line, 0.0, 4.5, 10.0, params.creep_after_s + 1.0, false};
@@ -234,12 +237,7 @@ TEST(RightOfWay, ARoadUserHeldShortOfItsConnectorHoldsNobodyToItsTurn) {
   const RoadNetwork& net = default_town()->network;
   const RightOfWayParams params;
   RightOfWayArbiter arbiter(net, params);
-  int mine = -1, theirs = -1;
-  for (const Lane& l : net.lanes())
-    if (l.is_connector() && !l.conflicts.empty() && mine < 0) {
-      mine = l.id;
-      theirs = l.conflicts.front();
-    }
+  const auto [mine, theirs] = conflicting_connectors(net);
   ASSERT_GE(mine, 0);
   // Both stand at their stop lines; q came first.
   const double at_stop_line = params.stop_line_setback + 0.1;
