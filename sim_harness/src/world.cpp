@@ -181,8 +181,8 @@ struct World::Mover {
   double arrival_s = 0.0;
   double waiting_s = 0.0;
   std::uint32_t held_by = 0;  // what holds it up while it is at most creeping (0: nothing)
-  bool held_short = false;    // stands short of its next connector for what is ahead in its own way
   double held_s = 0.0;        // how long that same body has held it
+  bool held_short = false;    // stands short of its next connector for what is ahead in its own way
 
   // The clock restarts whenever another body holds it or none does (holder 0).
   void note_holder(std::uint32_t holder, double dt) {
