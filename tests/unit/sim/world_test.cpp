@@ -8,7 +8,6 @@
 #include <memory>
 #include <numbers>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "lanes_for_tests.hpp"
@@ -197,66 +196,71 @@ TEST(World, ACarThatPassedABicycleStaysOutWhileSomeoneStandsAheadInItsLane) {
   EXPECT_EQ(overlaps, "");
 }
 
-// The first connector of the network with a conflicting one, and that one ({-1, -1}: none).
-std::pair<int, int> conflicting_connectors(const RoadNetwork& net) {
-  for (const Lane& l : net.lanes())
-    if (l.is_connector() && !l.conflicts.empty()) return {l.id, l.conflicts.front()};
-  return {-1, -1};
-}
+// The town's arbiter with default parameters, and the first connector of the network that
+// has a conflicting one (`mine`) with that one (`theirs`; both -1: none).
+struct ArbiterAtAConflict {
+  const RoadNetwork& net = default_town()->network;
+  RightOfWayParams params;
+  RightOfWayArbiter arbiter{net, params};
+  int mine = -1, theirs = -1;
+  double at_stop_line = params.stop_line_setback + 0.1;  // front bumper to the connector
+
+  ArbiterAtAConflict() {
+    for (const Lane& l : net.lanes())
+      if (l.is_connector() && !l.conflicts.empty()) {
+        mine = l.id;
+        theirs = l.conflicts.front();
+        return;
+      }
+  }
+};
 
 TEST(RightOfWay, AYielderCreepsOverItsZebraOnlyWhileNoOneWalksOnIt) {
-  const RoadNetwork& net = default_town()->network;
-  const RightOfWayParams params;
-  RightOfWayArbiter arbiter(net, params);
-  // Any connector with a conflicting one: p waits at its stop line, q has come first and is
-  // about to enter its own, too close for p to accept the gap.
-  const auto [mine, theirs] = conflicting_connectors(net);
-  ASSERT_GE(mine, 0);
-  const double at_stop_line = params.stop_line_setback + 0.1;
-  Participant p{1, mine, at_stop_line, 0.0, 4.5, 10.0, params.creep_after_s + 1.0, false};
-  const Participant q{2, theirs, 1.0, 6.0, 4.5, 0.0, 0.0, false};
+  ArbiterAtAConflict c;
+  ASSERT_GE(c.mine, 0);
+  // p waits at its stop line, q has come first and is about to enter its own, too close for
+  // p to accept the gap.
+  const double stop_line = c.at_stop_line - c.params.stop_line_setback;
+  Participant p{1, c.mine, c.at_stop_line, 0.0, 4.5, 10.0, c.params.creep_after_s + 1.0, false};
+  const Participant q{2, c.theirs, 1.0, 6.0, 4.5, 0.0, 0.0, false};
   std::vector<RightOfWay> out(2);
 
-  arbiter.decide(std::vector<Participant>{p, q}, out);
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
   ASSERT_TRUE(out[0].yield);
   const double creep = out[0].stop_distance;
-  EXPECT_GT(creep, at_stop_line - params.stop_line_setback + 1.0) << "free zebra: it edges up past the stop line";
+  EXPECT_GT(creep, stop_line + 1.0) << "free zebra: it edges up past the stop line";
 
   p.zebra_busy = true;
-  arbiter.decide(std::vector<Participant>{p, q}, out);
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
   ASSERT_TRUE(out[0].yield);
-  EXPECT_NEAR(out[0].stop_distance, at_stop_line - params.stop_line_setback, 1e-9) << "someone on the zebra: it stays";
+  EXPECT_NEAR(out[0].stop_distance, stop_line, 1e-9) << "someone on the zebra: it stays";
 
   p.zebra_busy = false;
-  p.waiting_s = 0.5 * params.creep_after_s;
-  arbiter.decide(std::vector<Participant>{p, q}, out);
-  EXPECT_NEAR(out[0].stop_distance, at_stop_line - params.stop_line_setback, 1e-9) << "not waited long enough yet";
+  p.waiting_s = 0.5 * c.params.creep_after_s;
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
+  EXPECT_NEAR(out[0].stop_distance, stop_line, 1e-9) << "not waited long enough yet";
 }
 
 TEST(RightOfWay, ARoadUserHeldShortOfItsConnectorHoldsNobodyToItsTurn) {
-  const RoadNetwork& net = default_town()->network;
-  const RightOfWayParams params;
-  RightOfWayArbiter arbiter(net, params);
-  const auto [mine, theirs] = conflicting_connectors(net);
-  ASSERT_GE(mine, 0);
+  ArbiterAtAConflict c;
+  ASSERT_GE(c.mine, 0);
   // Both stand at their stop lines; q came first.
-  const double at_stop_line = params.stop_line_setback + 0.1;
-  const Participant p{1, mine, at_stop_line, 0.0, 4.5, 10.0, 0.0, false, false};
-  Participant q{2, theirs, at_stop_line, 0.0, 4.5, 5.0, 0.0, false, false};
+  const Participant p{1, c.mine, c.at_stop_line, 0.0, 4.5, 10.0, 0.0, false, false};
+  Participant q{2, c.theirs, c.at_stop_line, 0.0, 4.5, 5.0, 0.0, false, false};
   std::vector<RightOfWay> out(2);
 
-  arbiter.decide(std::vector<Participant>{p, q}, out);
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
   EXPECT_TRUE(out[0].yield) << "q's turn first";
   EXPECT_EQ(out[0].blocker, 2u);
   EXPECT_FALSE(out[1].yield);
 
   q.held_short = true;  // a stopped car ahead of q, or no room beyond the box for it
-  arbiter.decide(std::vector<Participant>{p, q}, out);
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
   EXPECT_FALSE(out[0].yield) << "q cannot take its turn now: p goes";
   EXPECT_FALSE(out[1].yield) << "q keeps its turn for when what holds it moves (p yields again unless committed)";
 
   q.to_entry = -1.0;  // on its connector: committed, whatever holds it
-  arbiter.decide(std::vector<Participant>{p, q}, out);
+  c.arbiter.decide(std::vector<Participant>{p, q}, out);
   EXPECT_TRUE(out[0].yield) << "a committed road user keeps its priority";
 }
 
