@@ -69,6 +69,9 @@ set_tests_properties(perception_feature_cache PROPERTIES LABELS "perception")
 # The training mirror's fast forms (flat pillar net, stride-2 convolutions) against the textbook ones (tools/train/test_fast_forms.py).
 add_test(NAME perception_fast_forms_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_fast_forms.py)
 set_tests_properties(perception_fast_forms_mirror PROPERTIES LABELS "perception")
+# The model card's evaluation table and its fusion gains (tools/train/test_card_eval.py).
+add_test(NAME perception_card_eval COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_card_eval.py)
+set_tests_properties(perception_card_eval PROPERTIES LABELS "perception")
 # The checker of the kernel speed targets over bench JSON (tools/bench/check_targets.py).
 add_test(NAME bench_check_targets COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/bench/test_check_targets.py)
 set_tests_properties(bench_check_targets PROPERTIES LABELS "kernels;cli")

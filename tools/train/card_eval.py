@@ -17,9 +17,45 @@ def fmt(v):
     return "-" if v is None else f"{v:.3f}"
 
 
+def scope(j):
+    """The routes a run scored: the suite of its seed, or a scenario's instances (seeds 3-7)."""
+    name = j["config"]["scenario"]
+    if name == "suite":
+        return f"suite (seed {j['config']['seed']})"
+    seeds = [int(r.rsplit("_seed", 1)[1]) for r in j["routes"].split(",") if "_seed" in r]
+    if len(seeds) > 1:  # consecutive: each instance that ends gives way to the next seed's
+        return f"{name} (seeds {seeds[0]}-{seeds[-1]})"
+    return f"{name} (seed {seeds[0] if seeds else j['config']['seed']})"
+
+
+def ideal(j, policy):
+    return j["policy"] == policy and j["config"]["latency_ms"] == 0
+
+
+def gain_lines(runs):
+    """Per scope: what fusion with ideal communication adds over none, and Where2Comm's part of it."""
+    lines = []
+    for s in dict.fromkeys(scope(j) for j in runs):
+        mine = [j for j in runs if scope(j) == s]
+        none = next((j for j in mine if j["policy"] == "none"), None)
+        full = next((j for j in mine if ideal(j, "full")), None)
+        w2c = next((j for j in mine if ideal(j, "where2comm")), None)
+        if not (none and full and w2c):
+            continue
+        gain = full["composite_ap"] - none["composite_ap"]
+        kept = w2c["composite_ap"] - none["composite_ap"]
+        share = f"{100 * kept / gain:.0f} %" if gain > 0 else "-"
+        lines.append(f"| {s} | {fmt(none['composite_ap'])} | {fmt(full['composite_ap'])} | {100 * gain:+.1f} | "
+                     f"{fmt(w2c['composite_ap'])} | {share} | {100 * w2c['cells_share']:.1f} % |")
+    if not lines:
+        return []
+    return ["", "Fusion with ideal communication (0 ms) over no fusion:", "",
+            "| routes | none | full | gain (points) | Where2Comm | of the gain | cells sent |",
+            "| --- | --- | --- | --- | --- | --- | --- |"] + lines
+
+
 def row(j):
     ap = j["ap"]
-    scope = j["config"]["scenario"]
     cells = f"{100 * j['cells_share']:.1f} %"
     ego = j["ego_visible_20"]["ap"]["vehicle"]["0.5"]
     hidden = j["occluded"]["composite_ap"]
@@ -30,7 +66,7 @@ def row(j):
         latency = f"{fixed:g} ms"
     else:
         latency = f"{fixed}, mean {j['mean_latency_ms']:.0f} ms"
-    return (f"| {j['policy']} | {scope} (seed {j['config']['seed']}) | {j['frames']} | {latency} | "
+    return (f"| {j['policy']} | {scope(j)} | {j['frames']} | {latency} | "
             f"{fmt(j['composite_ap'])} | "
             + " | ".join(fmt(ap[c]["0.5"]) for c in ("vehicle", "bicycle", "pedestrian"))
             + f" | {fmt(ego)} | {fmt(hidden)} | {j['bytes_per_frame']:.0f} | {cells} |")
@@ -45,6 +81,7 @@ def main():
              "vehicle AP@0.5, ego sees >= 20 points | composite AP, hidden from the ego | bytes/frame | cells sent |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines += [row(j) for j in runs]
+    lines += gain_lines(runs)
     lines += ["", "Ground truth: boxes in the ego's grid that some agent's LiDAR hits (hidden: those the ego hits with "
               "< 5 points and another agent with >= 20); composite AP = 0.3 AP@0.3 + "
               "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "

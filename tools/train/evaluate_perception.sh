@@ -6,7 +6,8 @@
 # by retrain_perception.sh after training, and on its own whenever the SIL harness changes
 # what the held-out routes hold. The runs go in parallel, one per core: 24.5 minutes on 2
 # cores of a slow host (AMD EPYC family 23, AVX2 only, 2026-12-21, with tests running beside
-# it); 7 minutes on the 2 cores of the Zen 5 host (2026-12-22).
+# it); 7 minutes on the 2 cores of the Zen 5 host (2026-12-22), when each scenario was
+# scored on 150 frames of one instance.
 #   tools/train/evaluate_perception.sh [WORK_DIR]      (default build/train; the runs' JSON go there)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -34,10 +35,18 @@ evaluate() {  # NAME FRAMES ARGS...
 }
 for policy in none max where2comm full; do evaluate "$policy" 300 --policy "$policy"; done
 for policy in max where2comm full; do evaluate "${policy}_ideal" 300 --policy "$policy" --latency-ms 0; done
-for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do  # the occlusion scenarios
-  for policy in none where2comm full; do evaluate "${scenario}_$policy" 150 --policy "$policy" --scenario "$scenario"; done
+# The occlusion scenarios, each scored over about five of its instances (seeds 3, 4, ... as each
+# instance ends) with their frames pooled into one AP: one instance of 150 frames put
+# pedestrian_crossing's fusion gain anywhere from -5.3 to +10.6 points over seeds 3-7, because
+# a scene holds a few dozen bicycle boxes and the class merge gives bicycles 0.4
+# (docs/architecture.md, "The occlusion scenarios over five instances").
+scenario_frames=750
+for scenario in pedestrian_crossing bicycle_overtaking pedestrian_blind_spot; do
+  for policy in none where2comm full; do
+    evaluate "${scenario}_$policy" "$scenario_frames" --policy "$policy" --scenario "$scenario"
+  done
   for policy in where2comm full; do
-    evaluate "${scenario}_${policy}_ideal" 150 --policy "$policy" --scenario "$scenario" --latency-ms 0
+    evaluate "${scenario}_${policy}_ideal" "$scenario_frames" --policy "$policy" --scenario "$scenario" --latency-ms 0
   done
 done
 wait
