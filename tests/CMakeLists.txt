@@ -57,7 +57,7 @@ set_tests_properties(perception_fusion_warp_mirror PROPERTIES LABELS "perception
 # Growing a trained detector by a backbone block starts from the same outputs (tools/train/test_grow.py).
 add_test(NAME perception_grow_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_grow.py)
 set_tests_properties(perception_grow_mirror PROPERTIES LABELS "perception")
-# The heading coded as an axis: targets, decoding, the rotation augmentation, and the fusion stage's refusal of older files (tools/train/test_heading.py).
+# The heading coded as an axis: targets, decoding, both stages' rotation augmentation, and the fusion stage's refusal of older files (tools/train/test_heading.py).
 add_test(NAME perception_heading_mirror COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/train/test_heading.py)
 set_tests_properties(perception_heading_mirror PROPERTIES LABELS "perception")
 # The fusion stage's weighting of the boxes hidden from the ego (tools/train/test_hidden_weight.py).

@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Self-check of the heading's coding as an axis (train_perception.make_targets, the fusion
 stage's --init check; kernels/include/s2d/kernels/detection.hpp decodes it): a box and the
-same box turned by 180 degrees get the same targets, the decoded axis is the box's, and a
-file that codes the yaw itself is refused where its decoder would stay frozen.
+same box turned by 180 degrees get the same targets, the decoded axis is the box's, the
+rotation augmentations of both stages turn boxes and maps together, and a file that codes the
+yaw itself is refused where its decoder would stay frozen.
 
     /usr/bin/python3 tools/train/test_heading.py      # exit status 0 when every check passes
 """
@@ -14,6 +15,7 @@ import sys
 import tempfile
 
 import numpy as np
+import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
@@ -56,6 +58,46 @@ def check_turning():
           and np.array_equal(boxes, kept_boxes))
 
 
+def hot_cell(profile, x, y):
+    """A one-channel map (1, 1, H, W) of the profile's grid, 1 at the cell holding (x, y)."""
+    h = round((profile["y_max"] - profile["y_min"]) / profile["cell"])
+    w = round((profile["x_max"] - profile["x_min"]) / profile["cell"])
+    m = torch.zeros(1, 1, h, w)
+    m[0, 0, int((y - profile["y_min"]) / profile["cell"]), int((x - profile["x_min"]) / profile["cell"])] = 1.0
+    return m
+
+
+def peak(profile, m):
+    """The grid point (x, y) of a map's largest value."""
+    r, c = np.unravel_index(int(torch.argmax(m[0, 0])), tuple(m.shape[2:]))
+    return (profile["x_min"] + (c + 0.5) * profile["cell"], profile["y_min"] + (r + 0.5) * profile["cell"])
+
+
+def check_turned_frame():
+    """The fusion stage's rotation augmentation (--rotate-deg, tp.turned_frame): the ego's map
+    warped into the turned frame keeps its road user on the turned box, and a supporter warped
+    with the turned frame's pose lands where the ego's own map does."""
+    ego_pose = (100.0, 50.0, 0.7)
+    box = np.array([[10.0, 2.0, -0.9, 4.5, 1.9, 1.5, 0.1]], np.float32)
+    angle = math.radians(30.0)
+    boxes, frame_pose, matrix = tp.turned_frame(DEFAULT, box, ego_pose, angle)
+    c, s = math.cos(angle), math.sin(angle)
+    check("turned frame: the box turns about the sensor", np.allclose(boxes[0, :2], [10 * c - 2 * s, 10 * s + 2 * c],
+                                                                      atol=1e-5)
+          and abs(boxes[0, 6] - (0.1 + angle)) < 1e-5, str(boxes))
+    check("turned frame: its sample's boxes are not changed", box[0, 0] == 10.0 and box[0, 6] == np.float32(0.1))
+    own = sp.warp_to_ego(hot_cell(DEFAULT, 10.0, 2.0), matrix)
+    px, py = peak(DEFAULT, own)
+    check("turned frame: the ego's map peaks on the turned box",
+          math.hypot(px - boxes[0, 0], py - boxes[0, 1]) <= DEFAULT["cell"], f"peak ({px:.2f}, {py:.2f})")
+    # A supporter 8 m behind the ego on its axis sees the same road user 8 m farther ahead.
+    behind = (ego_pose[0] - 8.0 * math.cos(0.7), ego_pose[1] - 8.0 * math.sin(0.7), 0.7)
+    theirs = sp.warp_to_ego(hot_cell(DEFAULT, 18.0, 2.0), sp.ego_from_supporter_matrix(DEFAULT, frame_pose, behind))
+    check("turned frame: a supporter's map lands where the ego's does",
+          math.hypot(peak(DEFAULT, theirs)[0] - px, peak(DEFAULT, theirs)[1] - py) <= DEFAULT["cell"],
+          f"supporter peak {peak(DEFAULT, theirs)}, ego peak ({px:.2f}, {py:.2f})")
+
+
 def main():
     for yaw in (0.0, 0.4, 1.2, math.pi / 2, -2.5):
         front, back = box_targets(yaw), box_targets(yaw + math.pi)
@@ -66,6 +108,7 @@ def main():
         check(f"yaw {yaw:.2f} decodes into (-pi/2, pi/2]", -0.5 * math.pi < decoded_yaw(front) <= 0.5 * math.pi)
 
     check_turning()
+    check_turned_frame()
     model = sp.randomise(sp.PerceptionModel(DEFAULT), seed=3).eval()
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "heading.safetensors")

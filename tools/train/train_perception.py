@@ -231,6 +231,17 @@ def turned(points, boxes, angle):
     return points, boxes
 
 
+def turned_frame(profile, boxes, ego_pose, angle):
+    """The fusion stage's rotation augmentation: the ego's frame turned by `angle` radians about
+    its sensor. -> the boxes (M, 7) in the turned frame, the turned frame's pose (the one the
+    supporters' maps are warped to), and the pixel matrix that warps the ego's own map into it.
+    The encoder's maps are cached per sweep, so the points cannot be turned before it as in
+    the detector stage; the ego's map is warped as the supporters' are."""
+    frame_pose = (ego_pose[0], ego_pose[1], ego_pose[2] - angle)
+    boxes = turned(np.zeros((0, 4), np.float32), boxes, angle)[1]
+    return boxes, frame_pose, sp.ego_from_supporter_matrix(profile, frame_pose, ego_pose)
+
+
 def detection_loss(heat, reg, items, class_weights=None, cell_weights=None):
     hm = focal_loss(heat, torch.stack([it[2] for it in items]), class_weights, cell_weights)
     bx = box_loss(reg, torch.stack([it[3] for it in items]), torch.stack([it[4] for it in items]), cell_weights)
@@ -353,11 +364,12 @@ class FusionSamples:
     (a FeatureCache) holds what the detector made of their sweeps."""
 
     def __init__(self, profile, dirs, max_frames, every, max_latency, max_supporters=MAX_SUPPORTERS,
-                 hidden_weight=1.0, cache=None):
+                 hidden_weight=1.0, cache=None, rotate_rad=0.0):
         self.datasets, self.items, self.sources = [], [], []
         self.dirs = [os.path.abspath(d) for d in dirs]
         self.max_latency = max_latency
         self.hidden_weight = hidden_weight
+        self.rotate_rad = rotate_rad
         self.cache = cache
         ref = profile["sensor_height"]
         for di, d in enumerate(dirs):
@@ -419,8 +431,9 @@ class FusionSamples:
 
     def tensors(self, profile, i, augment, noise_m=0.0, noise_rad=0.0):
         """Sample i: the Sweep of every agent (ego first), the supporters' ego-from-supporter
-        pixel matrices (S, 2, 3), targets, and the latencies used. augment: latency
-        k ~ U{0..L} (k = 0 where t - k is not available) and pose noise."""
+        pixel matrices (S, 2, 3), targets, the latencies used, the box weights, and the matrix
+        that turns the ego's own map (None when unturned). augment: latency k ~ U{0..L} (k = 0
+        where t - k is not available), pose noise, and with rotate_rad the frame turned."""
         item = self.items[i]
         data = self.datasets[item["dataset"]]
         ref = profile["sensor_height"]
@@ -440,6 +453,10 @@ class FusionSamples:
 
         ego, ego_pose = sweep(item["frame"], 0, item["ego_height"])
         sweeps, poses, matrices, latencies = [ego], [ego_pose], [], []
+        boxes, frame_pose, turn_ego = item["boxes"], ego_pose, None
+        if augment and self.rotate_rad > 0:
+            boxes, frame_pose, turn_ego = turned_frame(profile, boxes, ego_pose,
+                                                       random.uniform(-self.rotate_rad, self.rotate_rad))
         for options in item["supporters"]:
             k = int(np.random.randint(0, self.max_latency + 1)) if augment else 0
             if options[k] is None:
@@ -448,17 +465,17 @@ class FusionSamples:
             pose = np.array(reported, np.float64)
             if augment:
                 pose = pose + np.random.normal(0.0, 1.0, 3) * np.array([noise_m, noise_m, noise_rad])
-            matrices.append(sp.ego_from_supporter_matrix(profile, ego_pose, pose))
+            matrices.append(sp.ego_from_supporter_matrix(profile, frame_pose, pose))
             latencies.append(k)
             sweeps.append(s)
             poses.append(reported)
         box_weights = None
         if self.hidden_weight != 1.0:
             box_weights = np.where(item["hidden"], np.float32(self.hidden_weight), np.float32(1.0))
-        heat, reg, mask, weight = make_targets(profile, item["boxes"], item["classes"], box_weights)
+        heat, reg, mask, weight = make_targets(profile, boxes, item["classes"], box_weights)
         mats = torch.stack(matrices) if matrices else torch.zeros(0, 2, 3)
         return (sweeps, poses, torch.from_numpy(heat), torch.from_numpy(reg), torch.from_numpy(mask), mats, latencies,
-                None if weight is None else torch.from_numpy(weight))
+                None if weight is None else torch.from_numpy(weight), turn_ego)
 
 
 def detector_maps(model, items, cache=None):
@@ -499,7 +516,8 @@ def fuse(model, items, grad, cache=None):
         maps = detector_maps(model, items, cache)
         counts = [len(it[0]) for it in items]
         firsts = [sum(counts[:b]) for b in range(len(items))]
-        ego_feats = torch.stack([maps[n] for n in firsts])
+        ego_feats = torch.stack([maps[n] if it[8] is None else sp.warp_to_ego(maps[n].unsqueeze(0), it[8])[0]
+                                 for n, it in zip(firsts, items)])
         sup_maps = [m for n, m in enumerate(maps) if n not in firsts]
         if sup_maps:
             warped = sp.warp_to_ego(torch.stack(sup_maps), torch.cat([it[5] for it in items]))
@@ -846,7 +864,7 @@ def train_fusion(args, profile):
 
     cache = FeatureCache(args.feature_cache_gb * 2**30) if args.feature_cache_gb > 0 else None
     train = FusionSamples(profile, args.train, args.max_frames, args.every, args.max_latency_frames, args.max_supporters,
-                          args.hidden_weight, cache)
+                          args.hidden_weight, cache, math.radians(args.rotate_deg))
     val = (FusionSamples(profile, args.val, args.max_frames, args.every, args.max_latency_frames, args.max_supporters,
                          cache=cache)
            if args.val else None)
@@ -881,7 +899,10 @@ def train_fusion(args, profile):
                                "lacks the supporter's id",
                     "pose_noise_m": args.pose_noise_m, "pose_noise_deg": args.pose_noise_deg,
                     "pose_noise": "Gaussian on each supporter's reported x, y (m) and yaw (deg)",
-                    "max_supporters": args.max_supporters}
+                    "max_supporters": args.max_supporters,
+                    **({"rotate_deg": args.rotate_deg, "rotation": "the frame turned by U(-R, R) degrees about the "
+                        "ego's sensor: boxes turned, the ego's map warped into it, supporters' warps composed"}
+                       if args.rotate_deg else {})}
     fusion = {"stage": "fusion", "init": init, "trained": "fusion layer" + (" + fused decoder" if args.fused_decoder else ""),
               "frozen": "encoder (pfn, backbone), decoder",
               "trainable": trainable, "epochs": len(history), "batch": args.batch, "lr": args.lr, "seed": args.seed,
@@ -961,8 +982,9 @@ def main():
                     help="fusion stage: weigh the training loss of the boxes hidden from the ego (it hits them "
                          "with < 5 points, another agent with >= 20) by W (default 1: unweighted)")
     ap.add_argument("--rotate-deg", type=float, default=0.0, metavar="R",
-                    help="detector stage: turn each training sweep and its boxes by an angle drawn from [-R, R] "
-                         "degrees about the sensor's z axis (default 0: mirroring only)")
+                    help="turn each training sample by an angle drawn from [-R, R] degrees about the ego sensor's z "
+                         "axis: the detector stage its sweep and boxes (default 0: mirroring only), the fusion stage "
+                         "its frame (boxes turned, the ego's map warped into it)")
     ap.add_argument("--class-weights", type=class_weights_arg, default=None, metavar="V,B,P",
                     help="detector stage: scale each class's heatmap loss in training (vehicle, bicycle, pedestrian)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
@@ -978,8 +1000,8 @@ def main():
         ap.error("--deep-blocks N (N >= 0) is for --stage detector")
     if args.max_latency_frames < 0:
         ap.error("--max-latency-frames must be >= 0")
-    if args.rotate_deg and (args.stage != "detector" or not 0 < args.rotate_deg <= 180):
-        ap.error("--rotate-deg R (0 < R <= 180) is for --stage detector")
+    if args.rotate_deg and not 0 < args.rotate_deg <= 180:
+        ap.error("--rotate-deg R needs 0 < R <= 180")
     if args.class_weights and args.stage != "detector":
         ap.error("--class-weights is for --stage detector")
     if args.hidden_weight != 1.0 and (args.stage != "fusion" or not math.isfinite(args.hidden_weight)
