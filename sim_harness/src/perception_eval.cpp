@@ -127,6 +127,7 @@ class Evaluator {
     out.all = all_.result();
     out.ego_visible = ego_visible_.result();
     out.occluded = occluded_.result();
+    out.with_hidden_found = with_hidden_found_.result();
     return out;
   }
 
@@ -388,7 +389,18 @@ class Evaluator {
     return {};
   }
 
-  // Ground truth in the ego's true sensor frame, split by who sees it, then into the three
+  // The frame's detections and a perfect one on every hidden box, ranked above them all (a
+  // score no sigmoid reaches): the ceiling tally's input.
+  std::span<const kernels::Detection> with_every_hidden_box(std::span<const kernels::Detection> hidden) {
+    ceiling_detections_.assign(detections_.begin(), detections_.end());
+    for (kernels::Detection box : hidden) {
+      box.score = 2.0F;
+      ceiling_detections_.push_back(box);
+    }
+    return ceiling_detections_;
+  }
+
+  // Ground truth in the ego's true sensor frame, split by who sees it, then into the
   // tallies.
   void score(const SensedFrame& f, const FrameView& view, const AgentSweep& ego) {
     const rp::PerceptionProfile& p = model_->profile();
@@ -424,6 +436,7 @@ class Evaluator {
     all_.add_frame(detections_, seen, unseen);
     ego_visible_.add_frame(detections_, ego_seen, ego_unseen);
     occluded_.add_frame(detections_, hidden, not_hidden);
+    with_hidden_found_.add_frame(with_every_hidden_box(hidden), seen, unseen);
     if (dump_) {
       dump_line_.clear();
       write_detection_lines(dump_line_, result_.frames, detections_, seen, unseen);
@@ -445,11 +458,11 @@ class Evaluator {
   Map ego_features_, ego_confidence_, ego_request_;
   std::array<SupporterSlot, kernels::kMaxAgents - 1> slots_;
   std::vector<rp::ScoredCell> scratch_;
-  std::vector<kernels::Detection> detections_;
+  std::vector<kernels::Detection> detections_, ceiling_detections_;
   std::FILE* dump_ = nullptr;
   std::string dump_line_;
   PerceptionEvalResult result_;
-  DetectionEvaluator all_, ego_visible_, occluded_;
+  DetectionEvaluator all_, ego_visible_, occluded_, with_hidden_found_;
 };
 
 }  // namespace
@@ -573,6 +586,10 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
   j["occluded"] = {{"composite_ap", r.occluded.merged.present ? nlohmann::ordered_json(r.occluded.merged.composite)
                                                               : nlohmann::ordered_json(nullptr)},
                    {"ap", ap_by_class(r.occluded)}};
+  j["with_hidden_found"] = {
+      {"composite_ap", r.with_hidden_found.merged.present ? nlohmann::ordered_json(r.with_hidden_found.merged.composite)
+                                                          : nlohmann::ordered_json(nullptr)},
+      {"ap", ap_by_class(r.with_hidden_found)}};
   j["messages"] = r.messages;
   j["late_messages"] = r.late_messages;
   j["rejected_messages"] = r.rejected_messages;
@@ -591,7 +608,8 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
                  {"weights", config.weights_path}};
   j["ground_truth"] =
       "boxes in the ego grid that some agent's LiDAR hits; unseen boxes ignored (ego_visible_20: boxes the ego hits "
-      "with >= 20 points; occluded: boxes the ego hits with < 5 points and another agent with >= 20)";
+      "with >= 20 points; occluded: boxes the ego hits with < 5 points and another agent with >= 20; "
+      "with_hidden_found: all boxes, the detections with a perfect one added on every occluded box)";
   return j.dump(2);
 }
 

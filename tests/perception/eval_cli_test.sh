@@ -74,6 +74,11 @@ ideal = json.load(open(os.path.join(work, "ideal.json")))
 assert (r["none"]["occluded"]["composite_ap"] or 0.0) <= 0.05, r["none"]["occluded"]
 assert ideal["occluded"]["composite_ap"] >= 0.15, ideal["occluded"]
 assert ideal["composite_ap"] >= r["none"]["composite_ap"] + 0.1, (ideal["composite_ap"], r["none"]["composite_ap"])
+# The ceiling tally: the ego's detections with every hidden box found score above them alone,
+# and a run's own tally is unchanged by it.
+ceiling = r["none"]["with_hidden_found"]
+assert ceiling["composite_ap"] > r["none"]["composite_ap"], (ceiling["composite_ap"], r["none"]["composite_ap"])
+assert all(ceiling["ap"][c]["ground_truths"] == r["none"]["ap"][c]["ground_truths"] for c in ceiling["ap"]), ceiling["ap"]
 stale, none6 = (json.load(open(os.path.join(work, n + ".json"))) for n in ("stale", "none6"))
 assert stale["rejected_messages"] > 0 and stale["ap"] == none6["ap"], (stale["rejected_messages"], stale["ap"])
 PY

@@ -45,13 +45,16 @@ def gain_lines(runs):
         gain = full["composite_ap"] - none["composite_ap"]
         kept = w2c["composite_ap"] - none["composite_ap"]
         share = f"{100 * kept / gain:.0f} %" if gain > 0 else "-"
+        ceiling = none.get("with_hidden_found", {}).get("composite_ap")
+        bound = "-" if ceiling is None else f"{100 * (ceiling - none['composite_ap']):+.1f}"
         lines.append(f"| {s} | {fmt(none['composite_ap'])} | {fmt(full['composite_ap'])} | {100 * gain:+.1f} | "
-                     f"{fmt(w2c['composite_ap'])} | {share} | {100 * w2c['cells_share']:.1f} % |")
+                     f"{fmt(w2c['composite_ap'])} | {share} | {100 * w2c['cells_share']:.1f} % | {bound} |")
     if not lines:
         return []
-    return ["", "Fusion with ideal communication (0 ms) over no fusion:", "",
-            "| routes | none | full | gain (points) | Where2Comm | of the gain | cells sent |",
-            "| --- | --- | --- | --- | --- | --- | --- |"] + lines
+    return ["", "Fusion with ideal communication (0 ms) over no fusion; the last column is what the ego's own "
+            "detections gain with a perfect detection added on every box hidden from it (`with_hidden_found`):", "",
+            "| routes | none | full | gain (points) | Where2Comm | of the gain | cells sent | every hidden box found |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |"] + lines
 
 
 def row(j):

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Self-check of card_eval.py: each run's row names the routes it scored (the suite of its seed,
 or the consecutive seeds of a scenario's instances), and the gain table takes `full` and
-Where2Comm at 0 ms against `none` of the same routes, never a run under latency.
+Where2Comm at 0 ms against `none` of the same routes, never a run under latency, with the
+ceiling `none` reaches when every hidden box is found.
 
     /usr/bin/python3 tools/train/test_card_eval.py      # exit status 0 when every check passes
 """
@@ -28,7 +29,7 @@ def main():
     check("one instance is named by its seed",
           ce.scope(run("none", "bicycle_overtaking", "bicycle_overtaking_seed3", 0.5)) == "bicycle_overtaking (seed 3)")
     check("the suite is named by its seed", ce.scope(run("none", "suite", "route_00,route_01", 0.4)) == "suite (seed 3)")
-    runs = [run("none", "pedestrian_crossing", crossing, 0.620, latency="DSRC"),
+    runs = [dict(run("none", "pedestrian_crossing", crossing, 0.620), with_hidden_found={"composite_ap": 0.683}),
             run("full", "pedestrian_crossing", crossing, 0.600, latency="DSRC"),
             run("full", "pedestrian_crossing", crossing, 0.665),
             run("where2comm", "pedestrian_crossing", crossing, 0.660, cells=0.017),
@@ -38,7 +39,7 @@ def main():
     rows = [line for line in lines if line.startswith("| pedestrian_crossing") or line.startswith("| suite")]
     check("the gain table has a row per scope with none, full and Where2Comm at 0 ms", len(rows) == 1, str(rows))
     check("the gain is full at 0 ms over none, Where2Comm's share of it beside",
-          rows[:1] == ["| pedestrian_crossing (seeds 3-7) | 0.620 | 0.665 | +4.5 | 0.660 | 89 % | 1.7 % |"], str(rows))
+          rows[:1] == ["| pedestrian_crossing (seeds 3-7) | 0.620 | 0.665 | +4.5 | 0.660 | 89 % | 1.7 % | +6.3 |"], str(rows))
     check("no gain table without a scope that has all three", ce.gain_lines(runs[4:]) == [])
     return report()
 

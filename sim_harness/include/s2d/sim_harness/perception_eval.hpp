@@ -30,7 +30,8 @@
 // second tally counts only boxes the ego itself hits with at least 20 points (the issue's
 // check that the ego-only detector is a real one); the third only boxes hidden from the ego
 // that another agent sees well (suite.hpp's OcclusionRule), so it shows what collaboration
-// adds.
+// adds; the fourth counts every box again with the hidden ones all found, the ceiling of
+// that.
 
 #include <cstdint>
 #include <functional>
@@ -70,6 +71,10 @@ struct PerceptionEvalResult {
   // Ground truth hidden from the ego (< 5 of its points) that another agent hits with >= 20
   // (the harness's occlusion rule): what only collaboration can find.
   DetectionEvalResult occluded;
+  // Every box, as `all`, with a perfect detection added on each hidden box: with policy none,
+  // the ceiling of what finding the hidden road users can add over No Fusion (a detection the
+  // run already had on such a box then counts as a duplicate).
+  DetectionEvalResult with_hidden_found;
   std::uint64_t frames = 0;
   std::uint64_t messages = 0;           // supporter messages fused
   std::uint64_t late_messages = 0;      // dropped: later than the history
