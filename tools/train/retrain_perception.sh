@@ -20,7 +20,8 @@
 # in all, training 54.8 (datasets 1.1, detector 17.0 + 6.1 + 9.3 + 7.0, fusion 7.0, fused
 # decoder 7.1), evaluation 4.6; the fusion stages, re-run at ce4718b with the feature cache
 # (train_perception.py --feature-cache-gb, default 12 GiB; 7.4 used), 5.4 + 4.9 minutes: 55.4
-# in all, 50.8 training. The detector's first and last steps were 12 and 4 epochs
+# in all, 50.8 training. The evaluation takes 14.0 minutes since it pools about five
+# instances of each occlusion scenario (2026-12-25, evening). The detector's first and last steps were 12 and 4 epochs
 # before; that recipe took 67.9 minutes (62.2 training) on 2026-12-24 on a host about as fast
 # as today's (a detector epoch 2.0 minutes against 1.9), and 49.5 (44.8) that morning, when
 # it ran about 1.4x faster. The 60 minutes hold on today's host with 9 to spare, not on a
