@@ -221,14 +221,23 @@ def turned(points, boxes, angle):
     """A sweep (N, 4) and its boxes (M, 7) turned by `angle` radians about the sensor's z axis:
     the global-rotation augmentation of SECOND and PointPillars, so that the road users the
     sweeps hold along the ego's axis also train headings across it."""
-    c, s = math.cos(angle), math.sin(angle)
-    rot = np.array([[c, -s], [s, c]], np.float32)
     points = points.copy()
-    points[:, :2] = points[:, :2] @ rot.T
+    points[:, :2] = points[:, :2] @ rotation(angle).T
+    return points, turned_boxes(boxes, angle)
+
+
+def rotation(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]], np.float32)
+
+
+def turned_boxes(boxes, angle):
+    """Boxes (M, 7) turned by `angle` radians about the sensor's z axis, headings wrapped into
+    (-pi, pi]; the array given is left as it was."""
     boxes = boxes.copy()
-    boxes[:, :2] = boxes[:, :2] @ rot.T
+    boxes[:, :2] = boxes[:, :2] @ rotation(angle).T
     boxes[:, 6] = np.arctan2(np.sin(boxes[:, 6] + angle), np.cos(boxes[:, 6] + angle))
-    return points, boxes
+    return boxes
 
 
 def turned_frame(profile, boxes, ego_pose, angle):
@@ -238,8 +247,7 @@ def turned_frame(profile, boxes, ego_pose, angle):
     The encoder's maps are cached per sweep, so the points cannot be turned before it as in
     the detector stage; the ego's map is warped as the supporters' are."""
     frame_pose = (ego_pose[0], ego_pose[1], ego_pose[2] - angle)
-    boxes = turned(np.zeros((0, 4), np.float32), boxes, angle)[1]
-    return boxes, frame_pose, sp.ego_from_supporter_matrix(profile, frame_pose, ego_pose)
+    return turned_boxes(boxes, angle), frame_pose, sp.ego_from_supporter_matrix(profile, frame_pose, ego_pose)
 
 
 def detection_loss(heat, reg, items, class_weights=None, cell_weights=None):
