@@ -6,6 +6,7 @@ s2d_add_library(s2d_runtime
     src/executor.cpp
     src/cycle_loop.cpp
     src/latency_histogram.cpp
+    src/perception/box_refinement.cpp
     src/perception/collaboration.cpp
     src/perception/perception_model.cpp
     src/perception/profile.cpp

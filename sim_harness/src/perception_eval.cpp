@@ -11,6 +11,7 @@
 
 #include "s2d/kernels/kernel_table.hpp"
 #include "s2d/platform/arena.hpp"
+#include "s2d/runtime/perception/box_refinement.hpp"
 #include "s2d/runtime/perception/perception_model.hpp"
 #include "s2d/runtime/safetensors.hpp"
 #include "s2d/runtime/v2x/validation.hpp"
@@ -74,6 +75,7 @@ struct SupporterSlot {
   Map received, received_confidence;  // the ego's dense view of the messages, sender's grid
   Map warped_features, warped_confidence;
   Map request;  // the ego's R in the supporter's grid
+  v2x::Pose2D pose;  // the supporter's reported pose at its sweep
   std::vector<std::uint32_t> cells;
   std::vector<std::int8_t> values;
   std::vector<float> scales;
@@ -279,6 +281,9 @@ class Evaluator {
       }
       if (fused > 0) {
         if (auto ok = fuse_and_decode(fused); !ok) return ok;
+        if (config_.refine_boxes) {
+          if (auto ok = refine(fused, pose2d(ego.reported_pose), k); !ok) return ok;
+        }
       }
     }
     score(f, view, ego);
@@ -365,6 +370,7 @@ class Evaluator {
       accepted = true;
     }
     if (!accepted) return false;
+    slot.pose = helper_pose;
     const auto to_ego = rp::warp_matrix(p, ego_pose, helper_pose);
     k.affine_warp({slot.received.view(), to_ego, slot.warped_features.view(), 0, p.rows()});
     k.affine_warp({slot.received_confidence.view(), to_ego, slot.warped_confidence.view(), 0, p.rows()});
@@ -386,6 +392,23 @@ class Evaluator {
     if (auto s = max ? model_->decode(model_->fused()) : model_->decode_fused(); !s.is_ok())
       return unexpected(InitError{std::string("decode: ") + s.what()});
     detections_.assign(model_->detections().begin(), model_->detections().end());
+    return {};
+  }
+
+  [[nodiscard]] platform::Expected<void, InitError> refine(int supporters, const v2x::Pose2D& ego_pose,
+                                                          const kernels::KernelTable& k) {
+    std::array<rp::ReceivedView, kernels::kMaxAgents - 1> views{};
+    for (int j = 0; j < supporters; ++j) {
+      const SupporterSlot& slot = slots_[static_cast<std::size_t>(j)];
+      views[static_cast<std::size_t>(j)] = {slot.received.view(), slot.warped_confidence.view(), slot.pose};
+    }
+    kept_.resize(detections_.size());
+    const rp::RefineArgs args{detections_, ego_confidence_.view(), ego_pose,
+                              std::span(views).first(static_cast<std::size_t>(supporters)), kept_};
+    auto refined = rp::refine_boxes(*model_, k, args);
+    if (!refined) return unexpected(InitError{std::string("refine: ") + refined.error().what()});
+    detections_.resize(refined->count);
+    result_.refined_boxes += refined->refined;
     return {};
   }
 
@@ -459,6 +482,7 @@ class Evaluator {
   std::array<SupporterSlot, kernels::kMaxAgents - 1> slots_;
   std::vector<rp::ScoredCell> scratch_;
   std::vector<kernels::Detection> detections_, ceiling_detections_;
+  std::vector<std::int32_t> kept_;
   std::FILE* dump_ = nullptr;
   std::string dump_line_;
   PerceptionEvalResult result_;
@@ -591,6 +615,7 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
                                                           : nlohmann::ordered_json(nullptr)},
       {"ap", ap_by_class(r.with_hidden_found)}};
   j["messages"] = r.messages;
+  j["refined_boxes"] = r.refined_boxes;
   j["late_messages"] = r.late_messages;
   j["rejected_messages"] = r.rejected_messages;
   j["mean_latency_ms"] =
@@ -605,6 +630,7 @@ std::string perception_eval_json(const PerceptionEvalResult& r, const Perception
                  {"bandwidth_mhz", config.bandwidth_mhz},
                  {"pose_noise", {config.pose_noise.sigma_p_m, config.pose_noise.sigma_r_deg}},
                  {"threshold", config.threshold},
+                 {"refine_boxes", config.refine_boxes},
                  {"weights", config.weights_path}};
   j["ground_truth"] =
       "boxes in the ego grid that some agent's LiDAR hits; unseen boxes ignored (ego_visible_20: boxes the ego hits "

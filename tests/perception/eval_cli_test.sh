@@ -5,7 +5,8 @@
 # seed gives byte-identical JSON; a fixed latency delays supporters by that many frames, and
 # one beyond the messages' lifespan leaves the ego on its own; the
 # detection dump reads back; the trained ego detector finds the vehicles it sees well; and
-# the trained attention fusion finds what only supporters see.
+# the trained attention fusion finds what only supporters see; box refinement is on unless
+# --no-refine says otherwise.
 #   eval_cli_test.sh BIN_DIR SOURCE_DIR
 set -u
 s2d="$1/s2d"
@@ -38,6 +39,8 @@ expect 0 - "$s2d" eval perception --policy full --frames 6 --seed 3 --scenario b
 expect 0 - "$s2d" eval perception --policy none --frames 6 --seed 3 --scenario bicycle_overtaking --json "$work/none6.json"
 expect 0 - "$s2d" eval perception --policy full --frames 12 --seed 3 --scenario bicycle_overtaking --latency-ms 0 \
   --json "$work/ideal.json"
+expect 0 - "$s2d" eval perception --policy full --frames 12 --seed 3 --scenario bicycle_overtaking --latency-ms 0 \
+  --no-refine --json "$work/ideal_fused_boxes.json"
 
 "$py" - "$work" <<'PY' || fail "eval JSON"
 import json, math, os, sys
@@ -79,6 +82,12 @@ assert ideal["composite_ap"] >= r["none"]["composite_ap"] + 0.1, (ideal["composi
 ceiling = r["none"]["with_hidden_found"]
 assert ceiling["composite_ap"] > r["none"]["composite_ap"], (ceiling["composite_ap"], r["none"]["composite_ap"])
 assert all(ceiling["ap"][c]["ground_truths"] == r["none"]["ap"][c]["ground_truths"] for c in ceiling["ap"]), ceiling["ap"]
+# Box refinement: on by default, where supporters see the bicycle behind the van better than
+# the ego; off with --no-refine, which changes nothing but the boxes.
+fused_boxes = json.load(open(os.path.join(work, "ideal_fused_boxes.json")))
+assert ideal["config"]["refine_boxes"] is True and ideal["refined_boxes"] > 0, ideal["refined_boxes"]
+assert fused_boxes["config"]["refine_boxes"] is False and fused_boxes["refined_boxes"] == 0, fused_boxes["refined_boxes"]
+assert fused_boxes["bytes_per_frame"] == ideal["bytes_per_frame"] and fused_boxes["ap"] != ideal["ap"]
 stale, none6 = (json.load(open(os.path.join(work, n + ".json"))) for n in ("stale", "none6"))
 assert stale["rejected_messages"] > 0 and stale["ap"] == none6["ap"], (stale["rejected_messages"], stale["ap"])
 PY

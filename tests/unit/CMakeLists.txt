@@ -166,7 +166,7 @@ add_dependencies(v2x_security_tests v2x_secure_peer)
 # with the PyTorch mirror on the default profile with random, untrained weights written by
 # tools/parity/gen_perception.py (a setup test, as the kernels' parity data).
 s2d_add_test(perception_unit_tests
-  SOURCES runtime/perception_test.cpp runtime/collaboration_test.cpp
+  SOURCES runtime/perception_test.cpp runtime/box_refinement_test.cpp runtime/collaboration_test.cpp
   LIBS s2d_runtime
   LABELS unit runtime perception)
 set(S2D_PERCEPTION_PARITY_DIR ${CMAKE_CURRENT_BINARY_DIR}/parity/perception)

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,7 @@
 
 #include "bench/harness.hpp"
 #include "s2d/kernels/kernel_table.hpp"
+#include "s2d/runtime/perception/box_refinement.hpp"
 #include "s2d/runtime/perception/perception_model.hpp"
 
 namespace s2d::tools::bench {
@@ -18,7 +20,6 @@ namespace {
 namespace rp = s2d::runtime::perception;
 
 constexpr int kSupporters = 4;
-
 
 std::vector<float> read_floats(const std::string& file) {
   std::ifstream in(file, std::ios::binary | std::ios::ate);
@@ -31,10 +32,41 @@ std::vector<float> read_floats(const std::string& file) {
 }
 
 struct CppTimes {
-  double encode = 0, decode = 0, encode_decode = 0, fusion = 0, max_fusion = 0;
+  double encode = 0, decode = 0, encode_decode = 0, fusion = 0, max_fusion = 0, refinement = 0;
   std::uint32_t pillars = 0;
   std::size_t detections = 0;
 };
+
+// The worst case of box_refinement.hpp: as many fused boxes as the profile keeps, spread over
+// the grid, every one seen better by a supporter (confidence 1 against the ego's 0), with
+// four supporters to compare.
+double time_refinement(rp::PerceptionModel& model, const rp::PerceptionProfile& p, kernels::ConstHwc supporter_map,
+                       const kernels::KernelTable& table, bool& ok) {
+  const std::size_t cells = static_cast<std::size_t>(p.rows() * p.cols());
+  const std::vector<float> zero(cells, 0.0F), one_everywhere(cells, 1.0F);
+  const auto plane = [&](const std::vector<float>& v) {
+    return kernels::channels_last<const float>(v.data(), p.rows(), p.cols(), 1);
+  };
+  std::array<rp::ReceivedView, kSupporters> views{};
+  for (int j = 0; j < kSupporters; ++j) {
+    views[static_cast<std::size_t>(j)] = {supporter_map, plane(one_everywhere), {1.0 * j, 0.5 * j, 0.3F * static_cast<float>(j), 0.0F}};
+  }
+  const auto n = static_cast<std::size_t>(p.max_detections);
+  std::vector<kernels::Detection> fused(n), boxes(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    fused[i].x = p.grid.x_min + (p.grid.x_max - p.grid.x_min) * (static_cast<float>(i % 16) + 0.5F) / 16.0F;
+    fused[i].y = p.grid.y_min + (p.grid.y_max - p.grid.y_min) * (static_cast<float>(i / 16) + 0.5F) / static_cast<float>((n + 15) / 16);
+    fused[i].length = fused[i].width = fused[i].height = 1.0F;
+    fused[i].score = 1.0F - static_cast<float>(i) / static_cast<float>(n);
+    fused[i].cls = static_cast<std::int32_t>(i % 3);
+  }
+  std::vector<std::int32_t> kept(n);
+  Team one(1);
+  return median_ms(one, [&](int, int) {
+    boxes = fused;
+    ok = ok && rp::refine_boxes(model, table, {boxes, plane(zero), {}, views, kept}).has_value();
+  });
+}
 
 // Every buffer is the model's (one arena); the supporters' maps are copies of the ego's,
 // held outside the timing, as the receive path would hold them.
@@ -78,6 +110,7 @@ bool time_cpp(const rp::PerceptionProfile& profile, const std::string& weights_p
   const rp::FusionInputs inputs{1 + kSupporters, maps, confs};
   t.fusion = median_ms(one, [&](int, int) { check(model->fuse_attention(inputs)); });
   t.max_fusion = median_ms(one, [&](int, int) { check(model->fuse_max(inputs)); });
+  t.refinement = time_refinement(*model, profile, maps[1], table, ok);
   if (!ok) std::fprintf(stderr, "s2d bench perception: a forward pass failed\n");
   return ok;
 }
@@ -95,6 +128,10 @@ json record(const rp::PerceptionProfile& p, const char* stage, const char* varia
             {"pillars", t.pillars},
             {"arena_mib", static_cast<double>(rp::arena_bytes_for(p)) / (1 << 20)}};
   if (std::string(stage).find("fusion") != std::string::npos) r["supporters"] = kSupporters;
+  if (std::string(stage) == "box_refinement") {
+    r["supporters"] = kSupporters;
+    r["boxes"] = p.max_detections;
+  }
   if (peer.is_object() && peer.contains(peer_key)) {
     const double peer_ms = peer[peer_key].get<double>();
     r["peer"] = "torch";
@@ -158,7 +195,8 @@ int run_perception_bench(const PerceptionBenchOptions& options) {
     for (const auto& [stage, ms, key] : {std::tuple{"encode", t.encode, "encode_ms"}, std::tuple{"decode", t.decode, "decode_ms"},
                                          std::tuple{"encode_decode", t.encode_decode, "encode_decode_ms"},
                                          std::tuple{"attention_fusion", t.fusion, "fusion_ms"},
-                                         std::tuple{"max_fusion", t.max_fusion, "max_fusion_ms"}}) {
+                                         std::tuple{"max_fusion", t.max_fusion, "max_fusion_ms"},
+                                         std::tuple{"box_refinement", t.refinement, "no peer"}}) {
       json r = record(*profile, stage, v, ms, peer, key, points, t);
       std::fprintf(table_out, "%-38s %-12s %9.2f %9s %8s\n", r["name"].get<std::string>().c_str(),
                    r["shape"].get<std::string>().c_str(), ms,

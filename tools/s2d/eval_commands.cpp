@@ -223,6 +223,9 @@ int eval_perception(int argc, const char* const* argv) {
   parser.text("pose-noise", "P,R", "localisation noise: position sigma in m, yaw sigma in degrees (default 0,0)",
               &pose_noise);
   parser.text("threshold", "T", "Where2Comm's p_thre (default 0.01)", &threshold);
+  bool fused_boxes_only = false;
+  parser.flag("no-refine", "keep the fused decoder's boxes (default: a supporter's own box where it sees better)",
+              &fused_boxes_only);
   parser.text("weights", "FILE", "perception weights (default: the committed runtime/models/perception_default)",
               &config.weights_path);
   parser.text("dump-detections", "FILE",
@@ -239,6 +242,7 @@ int eval_perception(int argc, const char* const* argv) {
   if (int code = check_numbers(kProgram, numbers, std::size(numbers))) return code;
   if (!latency.empty()) config.latency_ms = latency_ms;
   config.threshold = static_cast<float>(threshold_value);
+  config.refine_boxes = !fused_boxes_only;
   if (!pose_noise.empty() && !parse_pose_noise(pose_noise, config.pose_noise)) {
     return usage_error(kProgram,
                        "--pose-noise: '" + pose_noise + "' is not P,R with P in [0, 10] m and R in [0, 30] deg");

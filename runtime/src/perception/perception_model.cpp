@@ -20,6 +20,7 @@ using platform::Status;
 using platform::unexpected;
 
 constexpr float kBatchNormEps = 1e-3F;  // the mirror's nn.BatchNorm2d(eps=1e-3), PointPillars' value
+constexpr std::int64_t kWindow = 5;     // decode_near's window: 3 x 3 cells and their neighbours
 
 std::size_t floats_of(std::int64_t h, std::int64_t w, std::int64_t c) { return static_cast<std::size_t>(h * w * c); }
 
@@ -477,6 +478,9 @@ Expected<void, InitError> PerceptionModel::allocate(platform::Arena& arena) {
   boxes_ = arena.allocate_array<kernels::Detection>(static_cast<std::size_t>(p.max_candidates));
   kept_ = arena.allocate_array<std::int32_t>(static_cast<std::size_t>(p.max_detections));
   detections_ = arena.allocate_array<kernels::Detection>(static_cast<std::size_t>(p.max_detections));
+  window_shared_ = map(kWindow, kWindow, p.head_channels);
+  window_heatmap_ = map(kWindow, kWindow, kClasses);
+  window_regression_ = map(kWindow, kWindow, kBoxChannels * kClasses);
   ok = ok && !attention_scratch_.empty() && !candidates_.empty() && !boxes_.empty() && !kept_.empty() &&
        !detections_.empty();
   if (!ok) {
@@ -578,6 +582,42 @@ Status PerceptionModel::decode_with(const DecoderHeads& heads, ConstHwc features
   for (std::size_t i = 0; i < kept; ++i) detections_[i] = boxes_[static_cast<std::size_t>(kept_[i])];
   detection_count_ = kept;
   return Status::ok();
+}
+
+std::optional<kernels::Detection> PerceptionModel::decode_near(ConstHwc features, float x, float y,
+                                                               int cls) noexcept {
+  const std::int64_t H = profile_.rows(), W = profile_.cols();
+  if (features.shape(0) != H || features.shape(1) != W || features.shape(2) != profile_.feature_channels ||
+      features.stride(2) != 1 || cls < 0 || cls >= kClasses) {
+    return std::nullopt;
+  }
+  const kernels::PillarGrid& g = profile_.grid;
+  const float fc = (x - g.x_min) / g.cell, fr = (y - g.y_min) / g.cell;
+  if (!(fc >= 0.0F && fc < static_cast<float>(W) && fr >= 0.0F && fr < static_cast<float>(H))) return std::nullopt;
+  const auto col = static_cast<std::int64_t>(fc), row = static_cast<std::int64_t>(fr);
+  // The window is cut at the map's edges, where the full decode's zero padding lies too.
+  const std::int64_t r0 = std::max<std::int64_t>(0, row - 2), r1 = std::min(H, row + 3);
+  const std::int64_t c0 = std::max<std::int64_t>(0, col - 2), c1 = std::min(W, col + 3);
+  const std::int64_t h = r1 - r0, w = c1 - c0;
+  const ConstHwc window(&features(r0, c0, 0), {h, w, features.shape(2)}, {features.stride(0), features.stride(1), 1});
+  const auto part = [&](const Hwc& m) { return kernels::channels_last(m.data(), h, w, m.shape(2)); };
+  const Hwc shared = part(window_shared_), heat = part(window_heatmap_), reg = part(window_regression_);
+  conv(decoder_.shared, window, shared);
+  conv(decoder_.heatmap, shared, heat);
+  conv(decoder_.regression, shared, reg);
+  kernels::Candidate best{-1.0F, 0, cls};
+  for (std::int64_t r = std::max(r0, row - 1); r < std::min(r1, row + 2); ++r) {
+    for (std::int64_t c = std::max(c0, col - 1); c < std::min(c1, col + 2); ++c) {
+      const float score = 1.0F / (1.0F + std::exp(-heat(r - r0, c - c0, cls)));
+      if (score > best.score) best = {score, static_cast<std::int32_t>((r - r0) * w + (c - c0)), cls};
+    }
+  }
+  if (best.score < profile_.min_score) return std::nullopt;
+  const kernels::BoxGeometry geometry{g.x_min + static_cast<float>(c0) * g.cell,
+                                      g.y_min + static_cast<float>(r0) * g.cell, g.cell};
+  kernels::Detection box;
+  kernels::decode_boxes(std::span(&best, 1), reg, geometry, std::span(&box, 1));
+  return box;
 }
 
 Status PerceptionModel::check_fusion(const FusionInputs& in) const noexcept {

@@ -4,106 +4,26 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
-#include <map>
-#include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "perception_fixtures.hpp"
 #include "s2d/kernels/kernel_table.hpp"
 #include "s2d/platform/alloc_counter.hpp"
 #include "s2d/runtime/perception/perception_model.hpp"
-#include "test_paths.hpp"
 
 namespace s2d::runtime::perception {
 namespace {
 
-PerceptionProfile tiny_profile() {
-  PerceptionProfile p = default_profile();
-  p.name = "tiny";
-  p.grid.x_min = -4.0F;
-  p.grid.x_max = 4.0F;
-  p.grid.y_min = -2.0F;
-  p.grid.y_max = 2.0F;
-  p.grid.max_pillars = 300;
-  p.pillar_channels = 8;
-  p.feature_channels = 16;
-  p.down_channels = 16;
-  p.deep_channels = 16;
-  p.head_channels = 8;
-  p.ffn_channels = 16;
-  p.attention_heads = 2;
-  p.attention_projections = kernels::AttentionProjections::kAll;  // the default profile's parity test covers kQuery
-  p.attention_confidence = true;                                  // and its fusion without confidence weights
-  p.max_candidates = 32;
-  p.max_detections = 16;
-  return p;
-}
-
-// One thing wrong with a weights file, about the tensor (or profile) `name`.
-struct Edit {
-  enum Kind : std::uint8_t {
-    kNone,
-    kDrop,     // leave the tensor out
-    kReshape,  // one more element along its first axis
-    kPoison,   // a NaN in it
-    kExtra,    // a tensor the graph does not read
-    kProfile,    // metadata profile name
-    kNoHeading,  // no metadata `heading`: a file that regresses the yaw itself
-  };
-  Kind kind = kNone;
-  std::string name;
-  Decoders decoders = Decoders::kEgoOnly;
-};
-
-std::string write_weights(const PerceptionProfile& profile, const Edit& edit = {}) {
-  static int serial = 0;
-  static const std::filesystem::path dir = test::scratch_dir("perception");
-  std::string file = std::to_string(serial++);
-  file.append(".safetensors");
-  const std::string path = (dir / file).string();
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> uniform(-0.3F, 0.3F);
-  std::vector<std::vector<float>> storage;
-  std::vector<TensorToWrite> tensors;
-  for (WeightSpec spec : weight_specs(profile, edit.decoders)) {
-    if (edit.kind == Edit::kDrop && spec.name == edit.name) continue;
-    if (edit.kind == Edit::kReshape && spec.name == edit.name) spec.shape[0] += 1;
-    std::int64_t n = 1;
-    for (std::int64_t e : spec.shape) n *= e;
-    std::vector<float>& values = storage.emplace_back(static_cast<std::size_t>(n));
-    const bool variance = spec.name.ends_with("running_var");
-    for (float& v : values) v = variance ? 1.0F + uniform(rng) : uniform(rng);
-    if (edit.kind == Edit::kPoison && spec.name == edit.name) values.back() = std::nanf("");
-    tensors.push_back({spec.name, DType::kF32, spec.shape,
-                       std::as_bytes(std::span<const float>(values.data(), values.size()))});
-  }
-  const std::string name = edit.kind == Edit::kProfile ? edit.name : std::string(profile.name);
-  if (edit.kind == Edit::kExtra) tensors.push_back({edit.name, DType::kF32, {1}, tensors.back().data.first(4)});
-  std::map<std::string, std::string> metadata = {{"profile", name}, {"geometry", profile_signature(profile)}};
-  if (edit.kind != Edit::kNoHeading) metadata[kHeadingKey] = kHeadingCode;
-  auto written = write_safetensors(path, tensors, metadata);
-  EXPECT_TRUE(written.has_value()) << written.error().message;
-  return path;
-}
-
-platform::Expected<PerceptionModel, platform::InitError> create(const PerceptionProfile& profile,
-                                                                const std::string& weights_path,
-                                                                platform::Arena& arena) {
-  auto file = SafetensorsFile::open(weights_path);
-  if (!file) return platform::unexpected(file.error());
-  return PerceptionModel::create(profile, *file, kernels::kernel_table(kernels::best_variant()), arena);
-}
-
-std::vector<float> sweep(std::size_t n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> x(-5.0F, 5.0F), y(-2.5F, 2.5F), z(-2.0F, 0.5F), i(0.0F, 1.0F);
-  std::vector<float> points;
-  for (std::size_t k = 0; k < n; ++k) points.insert(points.end(), {x(rng), y(rng), z(rng), i(rng)});
-  return points;
-}
+using test::create;
+using test::Edit;
+using test::sweep;
+using test::tiny_profile;
+using test::write_weights;
 
 TEST(PerceptionProfile, PaperAndDefaultGeometry) {
   const PerceptionProfile& paper = paper_profile();
@@ -267,6 +187,63 @@ TEST(PerceptionModel, DecodesTheFusedMapWithItsOwnDecoderWhereTheWeightsHaveOne)
     ASSERT_TRUE(model->decode_fused().is_ok());
     EXPECT_EQ(heads() == ego_heads, !own) << "fused decoder " << own;
   }
+}
+
+// decode_near() finds the box the full decode has at the best of the 3 x 3 cells around a
+// point, in the grid's interior and at its edges and corners, and leaves the model's
+// outputs as they were.
+TEST(PerceptionModel, DecodesNearAPointAsTheFullDecodeDoes) {
+  const PerceptionProfile p = tiny_profile();
+  auto arena = platform::Arena::create(arena_bytes_for(p));
+  ASSERT_TRUE(arena.has_value());
+  auto model = create(p, write_weights(p), *arena);
+  ASSERT_TRUE(model.has_value()) << model.error().message;
+  const std::vector<float> points = sweep(3000, 4);
+  ASSERT_TRUE(model->encode(points, points.size() / 4).is_ok());
+  ASSERT_TRUE(model->decode(model->features()).is_ok());
+  const std::vector<float> heat(model->heatmap().data(), model->heatmap().data() + model->heatmap().size());
+  const std::vector<float> reg(model->regression().data(), model->regression().data() + model->regression().size());
+  const std::int64_t H = p.rows(), W = p.cols();
+  const auto full_heat = kernels::channels_last<const float>(heat.data(), H, W, kClasses);
+  const auto full_reg = kernels::channels_last<const float>(reg.data(), H, W, kBoxChannels * kClasses);
+  const kernels::BoxGeometry geometry{p.grid.x_min, p.grid.y_min, p.grid.cell};
+  const std::size_t detections = model->detections().size();
+  int compared = 0;
+  for (const auto& [row, col] : {std::pair<std::int64_t, std::int64_t>{H / 2, W / 2}, {0, 0}, {H - 1, W - 1}, {0, W / 3},
+                                {H - 1, 1}, {H / 3, 0}, {2, W - 2}}) {
+    for (int cls = 0; cls < kClasses; ++cls) {
+      kernels::Candidate best{-1.0F, 0, cls};
+      for (std::int64_t r = std::max<std::int64_t>(0, row - 1); r <= std::min(H - 1, row + 1); ++r) {
+        for (std::int64_t c = std::max<std::int64_t>(0, col - 1); c <= std::min(W - 1, col + 1); ++c) {
+          const float score = 1.0F / (1.0F + std::exp(-full_heat(r, c, cls)));
+          if (score > best.score) best = {score, static_cast<std::int32_t>(r * W + c), cls};
+        }
+      }
+      const float x = p.grid.x_min + (static_cast<float>(col) + 0.3F) * p.grid.cell;
+      const float y = p.grid.y_min + (static_cast<float>(row) + 0.6F) * p.grid.cell;
+      const auto near = model->decode_near(model->features(), x, y, cls);
+      if (best.score < p.min_score) {
+        EXPECT_FALSE(near.has_value()) << row << "," << col << " class " << cls;
+        continue;
+      }
+      ASSERT_TRUE(near.has_value()) << row << "," << col << " class " << cls;
+      kernels::Detection expected;
+      kernels::decode_boxes(std::span(&best, 1), full_reg, geometry, std::span(&expected, 1));
+      EXPECT_NEAR(near->x, expected.x, 1e-4F);
+      EXPECT_NEAR(near->y, expected.y, 1e-4F);
+      EXPECT_NEAR(near->yaw, expected.yaw, 1e-4F);
+      EXPECT_NEAR(near->length, expected.length, 1e-4F);
+      EXPECT_NEAR(near->score, expected.score, 1e-5F);
+      EXPECT_EQ(near->cls, cls);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 10) << "random weights should score most cells above min_score";
+  EXPECT_FALSE(model->decode_near(model->features(), p.grid.x_max + 0.1F, 0.0F, 0).has_value());
+  EXPECT_FALSE(model->decode_near(model->features(), std::nanf(""), 0.0F, 0).has_value());
+  EXPECT_FALSE(model->decode_near(model->features(), 0.0F, 0.0F, kClasses).has_value());
+  EXPECT_TRUE(std::equal(heat.begin(), heat.end(), model->heatmap().data()));
+  EXPECT_EQ(model->detections().size(), detections);
 }
 
 TEST(PerceptionModel, RejectsMisShapedInputs) {

@@ -61,6 +61,9 @@ struct PerceptionEvalConfig {
   double bandwidth_mhz = 20.0;           // b of the channel model and of the byte budget
   LocalisationNoise pose_noise;          // of every agent's reported pose
   float threshold = runtime::perception::kWhere2CommThreshold;
+  // Fused boxes that a supporter sees better take that supporter's own box geometry
+  // (runtime/perception/box_refinement.hpp); false: the fused decoder's boxes as they are.
+  bool refine_boxes = true;
   int max_delay_frames = 10;  // history kept per supporter (1 s)
   std::string dump_path;      // detection lines (detection_metrics.hpp); empty: none
 };
@@ -82,6 +85,7 @@ struct PerceptionEvalResult {
   std::uint64_t bytes = 0;              // feature bytes sent over all frames
   std::uint64_t cells_sent = 0;
   std::uint64_t cells_offered = 0;  // messages x H x W
+  std::uint64_t refined_boxes = 0;  // fused boxes that took a supporter's geometry
   double latency_ms_sum = 0.0;
   std::uint64_t delay_frames_sum = 0;
   std::string routes;   // the routes the frames came from, comma-separated

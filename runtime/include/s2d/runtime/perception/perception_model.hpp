@@ -34,6 +34,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -105,6 +106,13 @@ class PerceptionModel {
   // weights have one (else as decode(fused())). Max fusion has nothing learned to adapt to,
   // so its map goes through decode().
   [[nodiscard]] platform::Status decode_fused() noexcept;
+  // The ego decoder's best box of class `cls` among the 3 x 3 cells around the point (x, y)
+  // of `features` (metres in the frame of that map, any agent's H x W x D): nullopt outside
+  // the grid or below the profile's min_score. Decoded from a 5 x 5 window, so that those
+  // cells see all of their 3 x 3 neighbourhood: 25 cells' work, not a map's. Leaves
+  // detections() and the maps as they are (box_refinement.hpp asks it per fused box).
+  [[nodiscard]] std::optional<kernels::Detection> decode_near(kernels::ConstHwc features, float x, float y,
+                                                              int cls) noexcept;
   [[nodiscard]] bool has_fused_decoder() const noexcept { return has_fused_decoder_; }
   [[nodiscard]] platform::Status fuse_attention(const FusionInputs& inputs) noexcept;
   [[nodiscard]] platform::Status fuse_max(const FusionInputs& inputs) noexcept;
@@ -172,6 +180,7 @@ class PerceptionModel {
   std::span<std::int32_t> kept_;
   std::span<kernels::Detection> detections_;
   std::size_t detection_count_ = 0;
+  kernels::Hwc window_shared_, window_heatmap_, window_regression_;  // decode_near's 5 x 5 maps
   kernels::PillarStats pillar_stats_;
 };
 

@@ -1,0 +1,104 @@
+#include "s2d/runtime/perception/box_refinement.hpp"
+
+#include <cmath>
+#include <numbers>
+
+namespace s2d::runtime::perception {
+namespace {
+
+using platform::Errc;
+using platform::Status;
+using platform::unexpected;
+
+// A planar rigid transform: p_to = R(yaw) p_from + t, from one agent's sensor frame into
+// another's. World coordinates are large, so the offset is worked out in double.
+struct FrameChange {
+  double c = 1.0, s = 0.0, tx = 0.0, ty = 0.0, yaw = 0.0;
+
+  static FrameChange between(const v2x::Pose2D& to, const v2x::Pose2D& from) noexcept {
+    const double yt = static_cast<double>(to.yaw_rad), yf = static_cast<double>(from.yaw_rad);
+    const double ct = std::cos(yt), st = std::sin(yt);
+    const double dx = from.x_m - to.x_m, dy = from.y_m - to.y_m;
+    FrameChange f;
+    f.yaw = yf - yt;
+    f.c = std::cos(f.yaw);
+    f.s = std::sin(f.yaw);
+    f.tx = ct * dx + st * dy;  // R(-yaw_to) (t_from - t_to)
+    f.ty = -st * dx + ct * dy;
+    return f;
+  }
+
+  void apply(float& x, float& y) const noexcept {
+    const double px = static_cast<double>(x), py = static_cast<double>(y);
+    x = static_cast<float>(c * px - s * py + tx);
+    y = static_cast<float>(s * px + c * py + ty);
+  }
+};
+
+bool is_plane(kernels::ConstHwc m, std::int64_t rows, std::int64_t cols, std::int64_t channels) noexcept {
+  return m.shape(0) == rows && m.shape(1) == cols && m.shape(2) == channels;
+}
+
+// The boxes' headings are axes (detection.hpp: sin 2yaw, cos 2yaw): kept in [-pi/2, pi/2).
+float axis_angle(double yaw) noexcept {
+  return static_cast<float>(yaw - std::numbers::pi * std::floor(yaw / std::numbers::pi + 0.5));
+}
+
+// The supporter that sees the box's cell with a higher confidence than the ego, the best of
+// them; -1 when none does.
+int best_view(const RefineArgs& a, std::int64_t row, std::int64_t col) noexcept {
+  int best = -1;
+  float conf = a.ego_confidence(row, col, 0);
+  for (std::size_t j = 0; j < a.supporters.size(); ++j) {
+    const float cj = a.supporters[j].confidence_in_ego(row, col, 0);
+    if (cj > conf) {
+      conf = cj;
+      best = static_cast<int>(j);
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+platform::Expected<RefineResult, Status> refine_boxes(PerceptionModel& model, const kernels::KernelTable& kernels,
+                                                     const RefineArgs& a) noexcept {
+  const PerceptionProfile& p = model.profile();
+  const std::int64_t H = p.rows(), W = p.cols();
+  if (!is_plane(a.ego_confidence, H, W, 1)) return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: ego confidence is not H x W x 1"));
+  for (const ReceivedView& v : a.supporters) {
+    if (!is_plane(v.features, H, W, p.feature_channels) || !is_plane(v.confidence_in_ego, H, W, 1)) {
+      return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: a supporter's maps are not the profile's"));
+    }
+  }
+  if (a.kept.size() < a.detections.size()) return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: kept is short"));
+
+  RefineResult result;
+  const kernels::PillarGrid& g = p.grid;
+  for (kernels::Detection& d : a.detections) {
+    const float fc = (d.x - g.x_min) / g.cell, fr = (d.y - g.y_min) / g.cell;
+    if (!(fc >= 0.0F && fc < static_cast<float>(W) && fr >= 0.0F && fr < static_cast<float>(H))) continue;
+    const int j = best_view(a, static_cast<std::int64_t>(fr), static_cast<std::int64_t>(fc));
+    if (j < 0) continue;
+    const ReceivedView& v = a.supporters[static_cast<std::size_t>(j)];
+    float sx = d.x, sy = d.y;
+    FrameChange::between(v.pose, a.ego_pose).apply(sx, sy);
+    const auto own = model.decode_near(v.features, sx, sy, d.cls);
+    if (!own) continue;
+    const FrameChange to_ego = FrameChange::between(a.ego_pose, v.pose);
+    kernels::Detection moved = *own;
+    to_ego.apply(moved.x, moved.y);
+    moved.x = 0.5F * (moved.x + d.x);
+    moved.y = 0.5F * (moved.y + d.y);
+    moved.yaw = axis_angle(static_cast<double>(own->yaw) + to_ego.yaw);
+    moved.score = d.score;
+    moved.cls = d.cls;
+    d = moved;
+    ++result.refined;
+  }
+  result.count = kernels.nms({a.detections, p.nms_iou, a.kept.first(a.detections.size())});
+  for (std::size_t i = 0; i < result.count; ++i) a.detections[i] = a.detections[static_cast<std::size_t>(a.kept[i])];
+  return result;
+}
+
+}  // namespace s2d::runtime::perception
