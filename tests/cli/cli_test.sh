@@ -42,6 +42,12 @@ contains err "perception profile 'huge' is not known"
 expect 2 1 "$bin/s2d" bench perception --profile
 contains err "--profile needs a value"
 expect 0 0 "$bin/s2d" bench perception --help
+# Help texts keep one column: a name too long for it, or a help of two lines, leaves no line
+# of the options at the left margin (--policy of eval perception has both).
+expect 0 0 "$bin/s2d" eval perception --help
+awk '/^options:/ { in_options = 1; next } in_options && !/^  / { bad = 1 } END { exit bad }' "$work/out" ||
+  fail "eval perception --help: an options line starts at the margin: $(grep -v '^  ' "$work/out" | tail -3)"
+contains out "^                              (every cell, attention"
 
 expect 0 0 "$bin/s2d" config check "$src/runtime/config/runtime.yaml"
 contains out "valid"

@@ -128,6 +128,29 @@ std::optional<int> ArgParser::parse(int argc, const char* const* argv, int first
   return std::nullopt;
 }
 
+namespace {
+
+constexpr std::size_t kHelpColumn = 30;  // where every help text starts, so that they read as one column
+
+// "  NAME" and its help in the help column; a name too long for it puts the help on the next
+// line, and the help's own line breaks keep the column.
+void help_entry(std::ostringstream& out, const std::string& name, const std::string& help) {
+  const std::string margin(kHelpColumn, ' ');
+  out << "  " << name;
+  if (name.size() + 2 < kHelpColumn) {
+    out << std::string(kHelpColumn - 2 - name.size(), ' ');
+  } else {
+    out << "\n" << margin;
+  }
+  for (char c : help) {
+    out << c;
+    if (c == '\n') out << margin;
+  }
+  out << "\n";
+}
+
+}  // namespace
+
 std::string ArgParser::help() const {
   std::ostringstream out;
   out << "usage: " << program_ << " [options]";
@@ -135,17 +158,12 @@ std::string ArgParser::help() const {
   out << "\n\n" << summary_ << "\n";
   if (!positionals_.empty()) {
     out << "\narguments:\n";
-    for (const Positional& p : positionals_) {
-      out << "  " << p.metavar << std::string(p.metavar.size() < 28 ? 28 - p.metavar.size() : 1, ' ') << p.help << "\n";
-    }
+    for (const Positional& p : positionals_) help_entry(out, p.metavar, p.help);
   }
   out << "\noptions:\n";
-  for (const Option& o : options_) {
-    std::string left = "--" + o.name + (o.metavar.empty() ? "" : " " + o.metavar);
-    out << "  " << left << std::string(left.size() < 28 ? 28 - left.size() : 1, ' ') << o.help << "\n";
-  }
-  out << "  --help                      show this help and exit\n";
-  out << "  --version                   show the version and exit\n";
+  for (const Option& o : options_) help_entry(out, "--" + o.name + (o.metavar.empty() ? "" : " " + o.metavar), o.help);
+  help_entry(out, "--help", "show this help and exit");
+  help_entry(out, "--version", "show the version and exit");
   return out.str();
 }
 

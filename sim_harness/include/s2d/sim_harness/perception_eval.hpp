@@ -61,8 +61,9 @@ struct PerceptionEvalConfig {
   double bandwidth_mhz = 20.0;           // b of the channel model and of the byte budget
   LocalisationNoise pose_noise;          // of every agent's reported pose
   float threshold = runtime::perception::kWhere2CommThreshold;
-  // Fused boxes that a supporter sees better take that supporter's own box geometry
-  // (runtime/perception/box_refinement.hpp); false: the fused decoder's boxes as they are.
+  // Fused boxes that a supporter sees better take that supporter's heading and size and the
+  // mean of the two centres (runtime/perception/box_refinement.hpp); false: the fused
+  // decoder's boxes as they are.
   bool refine_boxes = true;
   int max_delay_frames = 10;  // history kept per supporter (1 s)
   std::string dump_path;      // detection lines (detection_metrics.hpp); empty: none
