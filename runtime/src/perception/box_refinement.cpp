@@ -1,5 +1,6 @@
 #include "s2d/runtime/perception/box_refinement.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -91,11 +92,14 @@ platform::Expected<RefineResult, Status> refine_boxes(PerceptionModel& model, co
     moved.x = 0.5F * (moved.x + d.x);
     moved.y = 0.5F * (moved.y + d.y);
     moved.yaw = axis_angle(static_cast<double>(own->yaw) + to_ego.yaw);
-    moved.score = d.score;
+    moved.score = 0.5F * (d.score + own->score);
     moved.cls = d.cls;
     d = moved;
     ++result.refined;
   }
+  // NMS takes the boxes best first, and the scores have moved.
+  std::sort(a.detections.begin(), a.detections.end(),
+            [](const kernels::Detection& l, const kernels::Detection& r) { return l.score > r.score; });
   result.count = kernels.nms({a.detections, p.nms_iou, a.kept.first(a.detections.size())});
   for (std::size_t i = 0; i < result.count; ++i) a.detections[i] = a.detections[static_cast<std::size_t>(a.kept[i])];
   return result;

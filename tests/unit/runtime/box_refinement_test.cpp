@@ -67,8 +67,8 @@ class BoxRefinement : public ::testing::Test {
   }
 
   // A fused box at ego-frame (x, y); and the box refinement should make of it with supporter
-  // j: that supporter's own box there, moved into the ego frame by hand, with the mean of the
-  // two centres.
+  // j: that supporter's own box there, moved into the ego frame by hand, with the means of the
+  // two centres and of the two scores.
   static kernels::Detection fused_box(float x, float y, float score = 0.6F, std::int32_t cls = 1) {
     kernels::Detection d;
     d.x = x;
@@ -86,6 +86,7 @@ class BoxRefinement : public ::testing::Test {
     const auto [ex, ey] = move(supporter, ego_, own->x, own->y);
     own->x = 0.5F * (ex + d.x);
     own->y = 0.5F * (ey + d.y);
+    own->score = 0.5F * (own->score + d.score);
     own->yaw = static_cast<float>(static_cast<double>(own->yaw) + supporter.yaw - ego_.yaw);
     return own;
   }
@@ -101,7 +102,7 @@ class BoxRefinement : public ::testing::Test {
                0.3 + 1.1};
 };
 
-TEST_F(BoxRefinement, ABoxASupporterSeesBetterTakesItsHeadingAndSizeAndTheMeanOfTheCentres) {
+TEST_F(BoxRefinement, ABoxASupporterSeesBetterTakesItsHeadingAndSizeAndTheMeansOfCentresAndScores) {
   std::vector<kernels::Detection> boxes{fused_box(0.6F, 0.4F, 0.6F, 1)};
   const auto want = expected(0, turned_, boxes[0]);
   ASSERT_TRUE(want.has_value());
@@ -118,7 +119,7 @@ TEST_F(BoxRefinement, ABoxASupporterSeesBetterTakesItsHeadingAndSizeAndTheMeanOf
   EXPECT_LE(std::fabs(static_cast<double>(boxes[0].yaw)), std::numbers::pi / 2 + 1e-6) << "an axis, in [-pi/2, pi/2)";
   EXPECT_FLOAT_EQ(boxes[0].length, want->length);
   EXPECT_FLOAT_EQ(boxes[0].z, want->z);
-  EXPECT_FLOAT_EQ(boxes[0].score, 0.6F) << "the fused score stays";
+  EXPECT_FLOAT_EQ(boxes[0].score, want->score) << "the mean of the fused score and the supporter's";
   EXPECT_EQ(boxes[0].cls, 1);
 }
 
@@ -168,7 +169,33 @@ TEST_F(BoxRefinement, FusedBoxesMovedOntoOneSupporterBoxAreOneAfterNms) {
   ASSERT_TRUE(r.has_value());
   EXPECT_EQ(r->refined, 2u);
   ASSERT_EQ(r->count, 1u);
-  EXPECT_FLOAT_EQ(boxes[0].score, 0.7F) << "the better-scored one stays";
+  EXPECT_FLOAT_EQ(boxes[0].score, a->score) << "the better-scored one stays";
+}
+
+// The scores move, so the boxes are sorted again before NMS: a box the ego sees (kept as
+// fused, 0.5) ends below one only the supporter sees well (0.45 fused, lifted by the
+// supporter's own score).
+TEST_F(BoxRefinement, BoxesAreBestFirstAgainAfterTheirScoresMove) {
+  std::vector<kernels::Detection> boxes{fused_box(-3.0F, -1.5F, 0.5F), fused_box(0.6F, 0.4F, 0.45F)};
+  const auto lifted = expected(0, turned_, boxes[1]);
+  ASSERT_TRUE(lifted.has_value());
+  ASSERT_GT(lifted->score, 0.5F) << "random weights: the supporter's own score here should be above 0.55";
+  std::vector<float> ego_conf, sup_conf;
+  ego_conf.assign(static_cast<std::size_t>(p_.rows() * p_.cols()), 0.2F);
+  const auto ego_cell = [&](float x, float y) {
+    return static_cast<std::size_t>(static_cast<std::int64_t>((y - p_.grid.y_min) / p_.grid.cell) * p_.cols() +
+                                    static_cast<std::int64_t>((x - p_.grid.x_min) / p_.grid.cell));
+  };
+  ego_conf[ego_cell(-3.0F, -1.5F)] = 0.9F;  // the ego sees the first box better than the supporter
+  const ReceivedView views[] = {{map(0), uniform(sup_conf, 0.5F), turned_.wire()}};
+  std::vector<std::int32_t> kept(boxes.size());
+  const auto ego = kernels::channels_last<const float>(ego_conf.data(), p_.rows(), p_.cols(), 1);
+  auto r = refine_boxes(*model_, table(), {boxes, ego, ego_.wire(), views, kept});
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->refined, 1u);
+  ASSERT_EQ(r->count, 2u);
+  EXPECT_FLOAT_EQ(boxes[0].score, lifted->score);
+  EXPECT_FLOAT_EQ(boxes[1].score, 0.5F);
 }
 
 TEST_F(BoxRefinement, AllocatesNothingAndRefusesWrongMapsAndShortScratch) {

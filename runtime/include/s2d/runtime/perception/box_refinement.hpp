@@ -14,9 +14,11 @@
 // (as the features are). The box takes its heading and size from it, and the mean of the
 // two centres: both estimate one centre with errors of about the same size and from
 // different inputs (the fused decoder places the suite's bicycles 0.09 m off at the median,
-// a single view 0.10-0.13 m). Score and class stay the fused ones: what the fusion found
-// stays found. Then the boxes go through the profile's NMS again, as two fused boxes may
-// have come onto one road user.
+// a single view 0.10-0.13 m). Its score becomes the mean of the two scores: attention over
+// an ego that sees nothing there dilutes the fused score (0.27 where the ego alone scores
+// 0.81), and the supporter's own score is from a view that sees the road user. The class
+// stays the fused one. Then the boxes are sorted by score and go through the profile's NMS
+// again, as two fused boxes may have come onto one road user.
 //
 // noexcept and allocation-free; `kept` is the caller's.
 
@@ -40,7 +42,7 @@ struct ReceivedView {
 };
 
 struct RefineArgs {
-  std::span<kernels::Detection> detections;  // the fused decode's, best first; refined in place
+  std::span<kernels::Detection> detections;  // the fused decode's; refined and re-sorted in place
   kernels::ConstHwc ego_confidence;          // the ego's own Conf, H x W x 1
   v2x::Pose2D ego_pose;                      // the ego's reported pose
   std::span<const ReceivedView> supporters;
