@@ -8,7 +8,7 @@
 # cores of a slow host (AMD EPYC family 23, AVX2 only, 2026-12-21, with tests running beside
 # it); 7 minutes on the 2 cores of the Zen 5 host (2026-12-22) and 4.7 there (2026-12-25)
 # when each scenario was scored on 150 frames of one instance, 14.0 with 750 (2026-12-25),
-# 16.1 with the box refinement and a build running beside it (2026-12-25, night).
+# 13.95 with the box refinement (2026-12-25, night; 16.1 with a build running beside it).
 #   tools/train/evaluate_perception.sh [WORK_DIR]      (default build/train; the runs' JSON go there)
 set -euo pipefail
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
