@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 namespace s2d::runtime::perception {
 namespace {
@@ -46,8 +47,12 @@ float axis_angle(double yaw) noexcept {
 }
 
 // The supporter that sees the box's cell with a higher confidence than the ego, the best of
-// them; -1 when none does.
-int best_view(const RefineArgs& a, std::int64_t row, std::int64_t col) noexcept {
+// them; -1 when none does or the box's centre lies outside the grid.
+int best_view(const PerceptionProfile& p, const RefineArgs& a, const kernels::Detection& d) noexcept {
+  const kernels::PillarGrid& g = p.grid;
+  const float fc = (d.x - g.x_min) / g.cell, fr = (d.y - g.y_min) / g.cell;
+  if (!(fc >= 0.0F && fc < static_cast<float>(p.cols()) && fr >= 0.0F && fr < static_cast<float>(p.rows()))) return -1;
+  const auto row = static_cast<std::int64_t>(fr), col = static_cast<std::int64_t>(fc);
   int best = -1;
   float conf = a.ego_confidence(row, col, 0);
   for (std::size_t j = 0; j < a.supporters.size(); ++j) {
@@ -60,42 +65,53 @@ int best_view(const RefineArgs& a, std::int64_t row, std::int64_t col) noexcept 
   return best;
 }
 
+// The fused box `d` completed by supporter `v`'s own box near it (header comment); nullopt
+// where the supporter's decoder has no box of that class there.
+std::optional<kernels::Detection> completed(PerceptionModel& model, const v2x::Pose2D& ego_pose,
+                                            const ReceivedView& v, const kernels::Detection& d) noexcept {
+  float sx = d.x, sy = d.y;
+  FrameChange::between(v.pose, ego_pose).apply(sx, sy);
+  const auto own = model.decode_near(v.features, sx, sy, d.cls);
+  if (!own) return std::nullopt;
+  const FrameChange to_ego = FrameChange::between(ego_pose, v.pose);
+  kernels::Detection box = *own;
+  to_ego.apply(box.x, box.y);
+  box.x = 0.5F * (box.x + d.x);
+  box.y = 0.5F * (box.y + d.y);
+  box.yaw = axis_angle(static_cast<double>(own->yaw) + to_ego.yaw);
+  box.score = 0.5F * (d.score + own->score);
+  box.cls = d.cls;
+  return box;
+}
+
+Status check(const PerceptionProfile& p, const RefineArgs& a) noexcept {
+  const std::int64_t H = p.rows(), W = p.cols();
+  if (!is_plane(a.ego_confidence, H, W, 1)) {
+    return Status(Errc::kInvalidArgument, "refine_boxes: ego confidence is not H x W x 1");
+  }
+  for (const ReceivedView& v : a.supporters) {
+    if (!is_plane(v.features, H, W, p.feature_channels) || !is_plane(v.confidence_in_ego, H, W, 1)) {
+      return Status(Errc::kInvalidArgument, "refine_boxes: a supporter's maps are not the profile's");
+    }
+  }
+  if (a.kept.size() < a.detections.size()) return Status(Errc::kInvalidArgument, "refine_boxes: kept is short");
+  return Status::ok();
+}
+
 }  // namespace
 
 platform::Expected<RefineResult, Status> refine_boxes(PerceptionModel& model, const kernels::KernelTable& kernels,
                                                      const RefineArgs& a) noexcept {
   const PerceptionProfile& p = model.profile();
-  const std::int64_t H = p.rows(), W = p.cols();
-  if (!is_plane(a.ego_confidence, H, W, 1)) return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: ego confidence is not H x W x 1"));
-  for (const ReceivedView& v : a.supporters) {
-    if (!is_plane(v.features, H, W, p.feature_channels) || !is_plane(v.confidence_in_ego, H, W, 1)) {
-      return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: a supporter's maps are not the profile's"));
-    }
-  }
-  if (a.kept.size() < a.detections.size()) return unexpected(Status(Errc::kInvalidArgument, "refine_boxes: kept is short"));
-
+  if (Status s = check(p, a); !s.is_ok()) return unexpected(s);
   RefineResult result;
-  const kernels::PillarGrid& g = p.grid;
   for (kernels::Detection& d : a.detections) {
-    const float fc = (d.x - g.x_min) / g.cell, fr = (d.y - g.y_min) / g.cell;
-    if (!(fc >= 0.0F && fc < static_cast<float>(W) && fr >= 0.0F && fr < static_cast<float>(H))) continue;
-    const int j = best_view(a, static_cast<std::int64_t>(fr), static_cast<std::int64_t>(fc));
+    const int j = best_view(p, a, d);
     if (j < 0) continue;
-    const ReceivedView& v = a.supporters[static_cast<std::size_t>(j)];
-    float sx = d.x, sy = d.y;
-    FrameChange::between(v.pose, a.ego_pose).apply(sx, sy);
-    const auto own = model.decode_near(v.features, sx, sy, d.cls);
-    if (!own) continue;
-    const FrameChange to_ego = FrameChange::between(a.ego_pose, v.pose);
-    kernels::Detection moved = *own;
-    to_ego.apply(moved.x, moved.y);
-    moved.x = 0.5F * (moved.x + d.x);
-    moved.y = 0.5F * (moved.y + d.y);
-    moved.yaw = axis_angle(static_cast<double>(own->yaw) + to_ego.yaw);
-    moved.score = 0.5F * (d.score + own->score);
-    moved.cls = d.cls;
-    d = moved;
-    ++result.refined;
+    if (const auto box = completed(model, a.ego_pose, a.supporters[static_cast<std::size_t>(j)], d)) {
+      d = *box;
+      ++result.refined;
+    }
   }
   // NMS takes the boxes best first, and the scores have moved.
   std::sort(a.detections.begin(), a.detections.end(),
