@@ -57,6 +57,18 @@ def gain_lines(runs):
             "| --- | --- | --- | --- | --- | --- | --- | --- |"] + lines
 
 
+def boxes_line(runs):
+    """How the runs made their boxes: with the box refinement (config.refine_boxes) or without;
+    runs from before it existed have no such key and made the fused decoder's boxes."""
+    refined = sum(1 for j in runs if j["config"].get("refine_boxes", False))
+    if refined == len(runs):
+        return ("Boxes: the fused decoder's, each completed by the supporter that sees it better than the ego "
+                "(box refinement; docs/architecture.md, \"Boxes from the agent that sees them\").")
+    if refined == 0:
+        return "Boxes: the fused decoder's, as decoded (no box refinement)."
+    return f"Boxes: with the box refinement in {refined} of {len(runs)} runs (`config.refine_boxes` in model_card.json)."
+
+
 def row(j):
     ap = j["ap"]
     cells = f"{100 * j['cells_share']:.1f} %"
@@ -89,7 +101,7 @@ def main():
               "< 5 points and another agent with >= 20); composite AP = 0.3 AP@0.3 + "
               "0.3 AP@0.5 + 0.4 AP@0.7, merged over classes 0.4 / 0.4 / 0.2 (docs/architecture.md, "
               "\"Perception evaluation\"). Latency: the DSRC channel model's (its mean over the run's messages) "
-              "or fixed by `--latency-ms`; 0 ms with `full` is ideal communication.", ""]
+              "or fixed by `--latency-ms`; 0 ms with `full` is ideal communication.", "", boxes_line(runs), ""]
     md = os.path.join(card_dir, "model_card.md")
     with open(md, encoding="utf-8") as f:
         text = f.read()

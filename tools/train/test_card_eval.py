@@ -2,7 +2,8 @@
 """Self-check of card_eval.py: each run's row names the routes it scored (the suite of its seed,
 or the consecutive seeds of a scenario's instances), and the gain table takes `full` and
 Where2Comm at 0 ms against `none` of the same routes, never a run under latency, with the
-ceiling `none` reaches when every hidden box is found.
+ceiling `none` reaches when every hidden box is found; and the card says how the runs made
+their boxes (with the box refinement or without).
 
     /usr/bin/python3 tools/train/test_card_eval.py      # exit status 0 when every check passes
 """
@@ -41,6 +42,10 @@ def main():
     check("the gain is full at 0 ms over none, Where2Comm's share of it beside",
           rows[:1] == ["| pedestrian_crossing (seeds 3-7) | 0.620 | 0.665 | +4.5 | 0.660 | 89 % | 1.7 % | +6.3 |"], str(rows))
     check("no gain table without a scope that has all three", ce.gain_lines(runs[4:]) == [])
+    refined = [dict(j, config=dict(j["config"], refine_boxes=True)) for j in runs]
+    check("the card says when every run refined its boxes", "completed by the supporter" in ce.boxes_line(refined))
+    check("runs without the key made the fused decoder's boxes", "no box refinement" in ce.boxes_line(runs))
+    check("a mix is counted", "in 2 of 6 runs" in ce.boxes_line(refined[:2] + runs[2:]), ce.boxes_line(refined[:2] + runs[2:]))
     return report()
 
 
