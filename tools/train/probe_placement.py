@@ -128,6 +128,9 @@ def probe_turns(model, data, every, cls):
                     results[name].append((math.hypot(x - b[0], y - b[1]), axis_error_deg(yaw, b[6]), score))
         print(f"\rframe {i + 1}/{len(data)}", end="", file=sys.stderr)
     print(file=sys.stderr)
+    if not results["ego alone"]:
+        sys.exit(f"probe_placement.py: no {sp.CLASSES[cls]} within 11 m that the ego sees with >= 20 points in "
+                 f"every {every}th frame; try a smaller --every or another dataset")
     print(f"{sp.CLASSES[cls]}: {len(results['ego alone'])} road users within 11 m the ego sees with >= 20 points")
     print(f"{'supporter':28s} {'centre med':>10s} {'< 0.1 m':>8s} {'axis med':>9s} {'score med':>9s}")
     for name, _ in TURN_CASES:
