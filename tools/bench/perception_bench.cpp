@@ -20,6 +20,7 @@ namespace {
 namespace rp = s2d::runtime::perception;
 
 constexpr int kSupporters = 4;
+constexpr const char* kNoPeer = nullptr;  // a stage the PyTorch mirror has no counterpart of
 
 std::vector<float> read_floats(const std::string& file) {
   std::ifstream in(file, std::ios::binary | std::ios::ate);
@@ -132,7 +133,7 @@ json record(const rp::PerceptionProfile& p, const char* stage, const char* varia
     r["supporters"] = kSupporters;
     r["boxes"] = p.max_detections;
   }
-  if (peer.is_object() && peer.contains(peer_key)) {
+  if (peer_key != kNoPeer && peer.is_object() && peer.contains(peer_key)) {
     const double peer_ms = peer[peer_key].get<double>();
     r["peer"] = "torch";
     r["peer_ms"] = peer_ms;
@@ -196,7 +197,7 @@ int run_perception_bench(const PerceptionBenchOptions& options) {
                                          std::tuple{"encode_decode", t.encode_decode, "encode_decode_ms"},
                                          std::tuple{"attention_fusion", t.fusion, "fusion_ms"},
                                          std::tuple{"max_fusion", t.max_fusion, "max_fusion_ms"},
-                                         std::tuple{"box_refinement", t.refinement, "no peer"}}) {
+                                         std::tuple{"box_refinement", t.refinement, kNoPeer}}) {
       json r = record(*profile, stage, v, ms, peer, key, points, t);
       std::fprintf(table_out, "%-38s %-12s %9.2f %9s %8s\n", r["name"].get<std::string>().c_str(),
                    r["shape"].get<std::string>().c_str(), ms,

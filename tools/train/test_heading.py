@@ -60,9 +60,7 @@ def check_turning():
 
 def hot_cell(profile, x, y):
     """A one-channel map (1, 1, H, W) of the profile's grid, 1 at the cell holding (x, y)."""
-    h = round((profile["y_max"] - profile["y_min"]) / profile["cell"])
-    w = round((profile["x_max"] - profile["x_min"]) / profile["cell"])
-    m = torch.zeros(1, 1, h, w)
+    m = torch.zeros(1, 1, *sp.grid_shape(profile))
     m[0, 0, int((y - profile["y_min"]) / profile["cell"]), int((x - profile["x_min"]) / profile["cell"])] = 1.0
     return m
 

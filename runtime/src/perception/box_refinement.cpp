@@ -1,9 +1,12 @@
 #include "s2d/runtime/perception/box_refinement.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <optional>
+
+#include "s2d/runtime/perception/collaboration.hpp"
 
 namespace s2d::runtime::perception {
 namespace {
@@ -12,30 +15,15 @@ using platform::Errc;
 using platform::Status;
 using platform::unexpected;
 
-// A planar rigid transform: p_to = R(yaw) p_from + t, from one agent's sensor frame into
-// another's. World coordinates are large, so the offset is worked out in double.
-struct FrameChange {
-  double c = 1.0, s = 0.0, tx = 0.0, ty = 0.0, yaw = 0.0;
-
-  static FrameChange between(const v2x::Pose2D& to, const v2x::Pose2D& from) noexcept {
-    const double yt = static_cast<double>(to.yaw_rad), yf = static_cast<double>(from.yaw_rad);
-    const double ct = std::cos(yt), st = std::sin(yt);
-    const double dx = from.x_m - to.x_m, dy = from.y_m - to.y_m;
-    FrameChange f;
-    f.yaw = yf - yt;
-    f.c = std::cos(f.yaw);
-    f.s = std::sin(f.yaw);
-    f.tx = ct * dx + st * dy;  // R(-yaw_to) (t_from - t_to)
-    f.ty = -st * dx + ct * dy;
-    return f;
-  }
-
-  void apply(float& x, float& y) const noexcept {
-    const double px = static_cast<double>(x), py = static_cast<double>(y);
-    x = static_cast<float>(c * px - s * py + tx);
-    y = static_cast<float>(s * px + c * py + ty);
-  }
-};
+// A point (metres) of agent a's frame in agent b's, through the warp's pixel matrix
+// warp_matrix(profile, a, b), which takes a pixel of a to the pixel of b showing the same
+// ground point: the box moves exactly as the features did.
+void move_point(const PerceptionProfile& p, const std::array<float, 6>& m, float& x, float& y) noexcept {
+  const float cell = p.grid.cell;
+  const float u = (x - p.grid.x_min) / cell - 0.5F, v = (y - p.grid.y_min) / cell - 0.5F;
+  x = p.grid.x_min + (m[0] * u + m[1] * v + m[2] + 0.5F) * cell;
+  y = p.grid.y_min + (m[3] * u + m[4] * v + m[5] + 0.5F) * cell;
+}
 
 bool is_plane(kernels::ConstHwc m, std::int64_t rows, std::int64_t cols, std::int64_t channels) noexcept {
   return m.shape(0) == rows && m.shape(1) == cols && m.shape(2) == channels;
@@ -69,16 +57,19 @@ int best_view(const PerceptionProfile& p, const RefineArgs& a, const kernels::De
 // where the supporter's decoder has no box of that class there.
 std::optional<kernels::Detection> completed(PerceptionModel& model, const v2x::Pose2D& ego_pose,
                                             const ReceivedView& v, const kernels::Detection& d) noexcept {
+  const PerceptionProfile& p = model.profile();
   float sx = d.x, sy = d.y;
-  FrameChange::between(v.pose, ego_pose).apply(sx, sy);
+  move_point(p, warp_matrix(p, ego_pose, v.pose), sx, sy);
   const auto own = model.decode_near(v.features, sx, sy, d.cls);
   if (!own) return std::nullopt;
-  const FrameChange to_ego = FrameChange::between(ego_pose, v.pose);
+  const std::array<float, 6> to_ego = warp_matrix(p, v.pose, ego_pose);
   kernels::Detection box = *own;
-  to_ego.apply(box.x, box.y);
+  move_point(p, to_ego, box.x, box.y);
   box.x = 0.5F * (box.x + d.x);
   box.y = 0.5F * (box.y + d.y);
-  box.yaw = axis_angle(static_cast<double>(own->yaw) + to_ego.yaw);
+  // The matrix turns by the supporter's yaw less the ego's: what a supporter heading gains.
+  box.yaw = axis_angle(static_cast<double>(own->yaw) + std::atan2(static_cast<double>(to_ego[3]),
+                                                                   static_cast<double>(to_ego[0])));
   box.score = 0.5F * (d.score + own->score);
   box.cls = d.cls;
   return box;

@@ -20,7 +20,8 @@ using platform::Status;
 using platform::unexpected;
 
 constexpr float kBatchNormEps = 1e-3F;  // the mirror's nn.BatchNorm2d(eps=1e-3), PointPillars' value
-constexpr std::int64_t kWindow = 5;     // decode_near's window: 3 x 3 cells and their neighbours
+constexpr std::int64_t kNear = 1;                // decode_near searches the cells within 1 of the point's
+constexpr std::int64_t kWindow = 2 * kNear + 3;  // and decodes them with all of their 3 x 3 neighbours
 
 std::size_t floats_of(std::int64_t h, std::int64_t w, std::int64_t c) { return static_cast<std::size_t>(h * w * c); }
 
@@ -596,8 +597,8 @@ std::optional<kernels::Detection> PerceptionModel::decode_near(ConstHwc features
   if (!(fc >= 0.0F && fc < static_cast<float>(W) && fr >= 0.0F && fr < static_cast<float>(H))) return std::nullopt;
   const auto col = static_cast<std::int64_t>(fc), row = static_cast<std::int64_t>(fr);
   // The window is cut at the map's edges, where the full decode's zero padding lies too.
-  const std::int64_t r0 = std::max<std::int64_t>(0, row - 2), r1 = std::min(H, row + 3);
-  const std::int64_t c0 = std::max<std::int64_t>(0, col - 2), c1 = std::min(W, col + 3);
+  const std::int64_t r0 = std::max<std::int64_t>(0, row - kNear - 1), r1 = std::min(H, row + kNear + 2);
+  const std::int64_t c0 = std::max<std::int64_t>(0, col - kNear - 1), c1 = std::min(W, col + kNear + 2);
   const std::int64_t h = r1 - r0, w = c1 - c0;
   const ConstHwc window(&features(r0, c0, 0), {h, w, features.shape(2)}, {features.stride(0), features.stride(1), 1});
   const auto part = [&](const Hwc& m) { return kernels::channels_last(m.data(), h, w, m.shape(2)); };
@@ -606,8 +607,8 @@ std::optional<kernels::Detection> PerceptionModel::decode_near(ConstHwc features
   conv(decoder_.heatmap, shared, heat);
   conv(decoder_.regression, shared, reg);
   kernels::Candidate best{-1.0F, 0, cls};
-  for (std::int64_t r = std::max(r0, row - 1); r < std::min(r1, row + 2); ++r) {
-    for (std::int64_t c = std::max(c0, col - 1); c < std::min(c1, col + 2); ++c) {
+  for (std::int64_t r = std::max(r0, row - kNear); r <= std::min(r1 - 1, row + kNear); ++r) {
+    for (std::int64_t c = std::max(c0, col - kNear); c <= std::min(c1 - 1, col + kNear); ++c) {
       const float score = 1.0F / (1.0F + std::exp(-heat(r - r0, c - c0, cls)));
       if (score > best.score) best = {score, static_cast<std::int32_t>((r - r0) * w + (c - c0)), cls};
     }
